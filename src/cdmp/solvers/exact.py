@@ -17,9 +17,14 @@ dense grid of the sensitivities (``samples_per_tau`` per ``tau``), add points ov
 stretch, and re-solve warm, until the dense check passes; then certify. The dense check covers
 ``h`` and the requested bounds; the barrier condition is imposed at the constraint points only,
 like the paper's at its nodes (safety itself is the certificate's to prove). The NLP is built
-once per structure with room for ``capacity`` points whose data (time, nominal motion,
-sensitivity rows) are parameters; unused slots get infinite bounds. So a :class:`Planner` re-plans
-for a new start, goal or moved obstacles without rebuilding anything.
+once per structure with room for ``capacity`` points; unused slots get infinite bounds. Its
+functions are callbacks (:class:`_Oracle`) that evaluate the exact constraints, Jacobian and
+Lagrangian Hessian from the point data (time, nominal motion, sensitivity rows) held as numpy
+arrays, so building differentiates nothing symbolically and a :class:`Planner` re-plans for a
+new start, goal or moved obstacles without rebuilding anything.
+
+Every entry of ``zeta`` is bounded (:data:`ZETA_BOUND`), and the Hessian model is kept positive
+definite (:data:`HESSIAN_FLOOR`).
 
 Constraints are imposed tightened and verified untightened: ``h >= delta`` imposed, ``h >=
 delta/2`` accepted on the dense grid (the certificate then proves ``h >= 0`` in continuous time);
@@ -46,12 +51,19 @@ FALLBACK_STARTS = 3
 is given when the first solver converged on none; more only made failing scenes slower."""
 ADD_PER_RUN = 8
 """Points the exchange loop adds over each violated stretch (besides its worst point)."""
+ZETA_BOUND = 20.0
+"""Bound on every entry of ``zeta``, in units of ``alpha_z beta_z`` times the motion size (the
+forcing that holds the motion that far from its goal): solutions of the experiments stay below 1,
+and without a bound a start whose linearisation is poor (the nominal motion through a thin wall)
+can jump to perturbations a million times larger."""
+HESSIAN_FLOOR = 0.1
+"""Smallest eigenvalue of the Hessian model passed to the QP (the objective's own is 2)."""
 MAX_POINTS = 20000
 """Largest accepted initial grid (10000 points take about 25 s)."""
 NLP_SOLVERS = {
     "sqpmethod": ("sqpmethod",
                   {"qpsol": "qpoases", "qpsol_options": {"printLevel": "none", "error_on_fail": False},
-                   "hessian_approximation": "limited-memory", "max_iter": 150, "print_time": False,
+                   "max_iter_ls": 20, "max_iter": 150, "print_time": False,
                    "print_header": False, "print_iteration": False, "print_status": False,
                    "error_on_fail": False},
                   {}),
@@ -97,7 +109,7 @@ class Planner:
         Initial guesses tried (nominal first, then detours).
     nlp_solvers : tuple of str
         Names from :data:`NLP_SOLVERS`, tried in turn over all starts: by default CasADi's SQP
-        with qpOASES and an L-BFGS Hessian (fast), then IPOPT (robust) if no start converged.
+        with qpOASES and the exact Hessian (fast), then IPOPT (robust) if no start converged.
     max_iter_per_start : int
         Iteration budget of one start with one solver, shared by its exchange rounds and its
         gamma continuation.
@@ -137,11 +149,12 @@ class Planner:
 
     # ------------------------------------------------------------------ symbolic structure
     def _point_function(self):
-        """Constraints at one time, all in the form ``c >= 0``: ``(y, dy, v, a, t, gamma, p) -> c``
-        with ``dy = y_nominal - y``."""
+        """Constraints at one time, all in the form ``c >= 0``: ``(u, t, gamma, p) -> c`` with
+        ``u = (y, y_nominal - y, dy/dt, d2y/dt2)`` (4 d,)."""
         pr = self.problem
         d = pr.dmp.n_dims
-        y, dy, v, a = (ca.SX.sym(n, d) for n in ("y", "dy", "v", "a"))
+        u = ca.SX.sym("u", 4 * d)
+        y, dy, v, a = (u[k * d:(k + 1) * d] for k in range(4))
         t, gamma = ca.SX.sym("t"), ca.SX.sym("gamma")
         p = ca.SX.sym("p", len(pr.safe_set.params()))
         h, dh_dx, dh_dt = pr.safe_set.casadi_function()(y, t, p)
@@ -157,31 +170,24 @@ class Planner:
                 c.append(float(b[0]) ** 2 - ca.sumsqr(vec))
             else:
                 c += [b - vec, b + vec]
-        return ca.Function("point", [y, dy, v, a, t, gamma, p], [ca.vertcat(*c)])
+        return ca.Function("point", [u, t, gamma, p], [ca.vertcat(*c)])
+
+    @staticmethod
+    def _target_function(d):
+        """Pass within a tolerance of a point: ``(y, q = (point, tolerance)) -> c``."""
+        y, q = ca.SX.sym("y", d), ca.SX.sym("q", d + 1)
+        return ca.Function("target", [y, q], [q[d] ** 2 - ca.sumsqr(y - q[:d])])
 
     def _build(self, capacity):
-        """The NLP with room for ``capacity`` constraint points. Matrix products stay MX (their
-        derivatives are the parameter matrices); only the per-point function is SX, so building
-        costs milliseconds."""
+        """The NLP with room for ``capacity`` constraint points (unused slots get infinite
+        bounds). Its functions are :class:`_Oracle` callbacks, so building takes no symbolic
+        differentiation and the point data change without a rebuild."""
         pr, dmp = self.problem, self.problem.dmp
-        nb, d = dmp.n_basis, dmp.n_dims
-        z = ca.MX.sym("z", nb * d)
-        Z = ca.reshape(z, nb, d)
-        p = ca.MX.sym("p", len(pr.safe_set.params()))
-        gamma = ca.MX.sym("gamma")
-        t = ca.MX.sym("t", 1, capacity)
-        nominal = [ca.MX.sym(n, d, capacity) for n in ("y", "v", "a")]
-        sens = [ca.MX.sym(n, nb, capacity) for n in ("Phi", "dPhi", "ddPhi")]
-        dy, dv, da = (ca.mtimes(Z.T, S) for S in sens)
-        y_nom, v_nom, a_nom = nominal
-        g = [ca.vec(self._point.map(capacity)(y_nom - dy, dy, v_nom - dv, a_nom - da, t, gamma, p))]
-        par = [gamma, p, ca.vec(t)] + [ca.vec(m) for m in nominal + sens]
-        for _ in _targets(pr):
-            q = ca.MX.sym("via", 2 * d + nb + 1)
-            y_via = q[:d] - ca.mtimes(Z.T, q[d:d + nb])
-            g.append(q[-1] ** 2 - ca.sumsqr(y_via - q[d + nb:2 * d + nb]))
-            par.append(q)
-        self._nlp = {"x": z, "p": ca.vertcat(*par), "f": ca.sumsqr(z), "g": ca.vertcat(*g)}
+        n_targets = len(_targets(pr))
+        self._g = _Oracle(self._point, self._target_function(dmp.n_dims), dmp.n_basis,
+                          dmp.n_dims, capacity, n_targets)
+        z = ca.MX.sym("z", dmp.n_basis * dmp.n_dims)
+        self._nlp = {"x": z, "f": ca.sumsqr(z), "g": self._g.g(z)}
         self._solvers = {}
         self._solver(self.nlp_solvers[0], warm=False)
         self._nlp_capacity = capacity
@@ -227,20 +233,13 @@ class Planner:
                 picks += np.unique(np.linspace(lo, hi - 1, min(per_run, hi - lo)).round().astype(int)).tolist()
         return list(dict.fromkeys(picks))[:limit]
 
-    def _point_data(self, nominal, idx):
-        """Parameter blocks of the constraint points ``idx``, padded to the capacity."""
-        R = self.R
-        pad = np.concatenate([idx, np.full(self._nlp_capacity - len(idx), idx[0])])
-        blocks = [R.t[pad][None, :]] + [m[pad].T for m in nominal] + [
-            S[pad].T for S in (R.Phi, R.dPhi, R.ddPhi)]
-        return [b.ravel(order="F") for b in blocks]
-
     def _via_data(self, pr):
+        """Per target: nominal position (d,), sensitivity row (n_basis,) and (point, tolerance)."""
         blocks = []
         for via in _targets(pr):
             Rv = _responses(pr.dmp, via.t, self.samples_per_tau)
             y_nom = Rv.motion(pr.dmp.y0, pr.dmp.goal, pr.dmp.weights)[0][-1]
-            blocks.append(np.concatenate([y_nom, Rv.Phi[-1], via.point, [_TIGHT * via.tolerance]]))
+            blocks.append((y_nom, Rv.Phi[-1], np.concatenate([via.point, [_TIGHT * via.tolerance]])))
         return blocks
 
     def _solver(self, name, warm):
@@ -248,9 +247,10 @@ class Planner:
         key = (name, warm)
         if key not in self._solvers:
             plugin, cold, warm_options = NLP_SOLVERS[name]
+            options = dict(cold, **warm_options) if warm else dict(cold)
+            options.update(self._g.functions[plugin], no_nlp_grad=True)
             with _quiet_stdout():  # qpOASES prints its licence banner on construction
-                self._solvers[key] = ca.nlpsol(f"cdmp_{name}", plugin, self._nlp,
-                                               dict(cold, **warm_options) if warm else cold)
+                self._solvers[key] = ca.nlpsol(f"cdmp_{name}", plugin, self._nlp, options)
         return self._solvers[key]
 
     def _solve_nlp(self, pr, nominal, active, Z0, lam0, gamma, name):
@@ -258,19 +258,33 @@ class Planner:
             self._build(1 << int(np.ceil(np.log2(len(active)))))
             lam0 = None
         idx = np.array(sorted(active))
-        lbg = np.zeros((self._n_c, self._nlp_capacity))
-        lbg[:, len(idx):] = -np.inf
-        lbg = np.concatenate([lbg.ravel(order="F"), np.zeros(len(_targets(pr)))])
-        par = np.concatenate([[gamma], pr.safe_set.params()] + self._point_data(nominal, idx)
-                             + self._via_data(pr))
-        args = {"x0": Z0.ravel(order="F"), "p": par, "lbg": lbg, "ubg": np.inf}
+        pad = np.concatenate([idx, np.full(self._nlp_capacity - len(idx), idx[0])])
+        R = self.R
+        self._g.set_data(t=R.t[pad], nominal=[m[pad] for m in nominal],
+                         sens=[S[pad] for S in (R.Phi, R.dPhi, R.ddPhi)], gamma=gamma,
+                         p=pr.safe_set.params(), targets=self._via_data(pr))
+        lbg = np.zeros((self._nlp_capacity, self._n_c))
+        lbg[len(idx):] = -np.inf
+        lbg = np.concatenate([lbg.ravel(), np.zeros(len(_targets(pr)))])
+        bound = ZETA_BOUND * pr.dmp.alpha_z * pr.dmp.beta_z * pr.scale
+        args = {"x0": np.clip(Z0.ravel(order="F"), -bound, bound), "lbg": lbg, "ubg": np.inf,
+                "lbx": -bound, "ubx": bound}
         warm = lam0 is not None and len(lam0) == len(lbg)
         if warm:
             args["lam_g0"] = lam0
-        solver = self._solver(name, warm and bool(NLP_SOLVERS[name][2]))
+        key = (name, warm and bool(NLP_SOLVERS[name][2]))
+        solver = self._solver(*key)
         sol = solver(**args)
         Z = np.asarray(sol["x"]).reshape(Z0.shape, order="F")
-        return Z, np.asarray(sol["lam_g"]).ravel(), solver.stats()
+        try:
+            stats = solver.stats()
+        except RuntimeError:  # CasADi leaves the status unset when sqpmethod's QP fails
+            stats = {"return_status": "QP_failed"}
+        if not stats.get("success"):
+            # qpOASES hot-starts each QP from the last one, also across solves, and cannot once
+            # a QP failed: the next solve gets a fresh solver (building one takes a millisecond)
+            del self._solvers[key]
+        return Z, np.asarray(sol["lam_g"]).ravel(), stats
 
     def _run_start(self, pr, nominal, Z0, warm, name):
         """Exchange loop from one initial guess with NLP solver ``name``; returns
@@ -391,6 +405,195 @@ class Planner:
         return Problem(pr.dmp.with_task(y0=start, goal=goal), safe_set, gamma=pr.gamma,
                        epsilon=pr.epsilon, limits=pr.limits, via_points=pr.via_points,
                        t_end=pr.t_end, tighten=pr.tighten, goal_tolerance=pr.goal_tolerance)
+
+
+class _Oracle:
+    """The exact NLP evaluated numerically: constraints ``g(zeta) >= 0``, their Jacobian and the
+    Hessian of the Lagrangian, all exact.
+
+    The motion at the constraint points is an affine map of ``zeta``, ``u_k = b_k + M_k zeta``
+    (numpy matrix products with the sensitivity rows); the constraints at each point and their
+    first and second derivatives with respect to ``u_k`` come from CasADi functions mapped over
+    the points. The chain rule then gives ``J_k = dc/du M_k`` and the Hessian
+    ``2 lam_f I + sum_k M_k^T (sum_i lam_ki d2c_i/du2) M_k``. CasADi gets them as callbacks, so
+    building the NLP differentiates nothing symbolically, and the point data change between
+    solves without a rebuild.
+
+    ``g`` is ordered point by point (``n_c`` constraints each, ``capacity`` points), then the
+    targets; ``zeta`` enters as ``vec(zeta)`` (column-major, index ``j n_basis + b``).
+    """
+
+    SIGNS = np.array([-1.0, 1.0, -1.0, -1.0])
+    """d(u)/d(zeta[b, j]) is the sensitivity row times these, for u = (y, y_nominal - y, v, a)."""
+
+    def __init__(self, point, target, n_basis, n_dims, capacity, n_targets):
+        self.nb, self.d, self.capacity, self.n_targets = n_basis, n_dims, capacity, n_targets
+        self.n_c = point.size1_out(0)
+        self.n_g = capacity * self.n_c + n_targets
+        self._point = [_Buffered(_derivatives(point, k, capacity)) for k in range(3)]
+        self._target = [_Buffered(_derivatives(target, k, n_targets)) for k in range(3)]
+        n = n_basis * n_dims
+        x, p, one = ca.Sparsity.dense(n, 1), ca.Sparsity(0, 0), ca.Sparsity.dense(1, 1)
+        g, jac = ca.Sparsity.dense(self.n_g, 1), ca.Sparsity.dense(self.n_g, n)
+        cols, rows = np.nonzero(np.tril(np.ones((n, n))))  # the upper triangle, column by column
+        self.g = _Callback("cdmp_g", [x], [g], lambda z: [self.values(z)])
+        # the derivative functions each NLP solver takes as options, with their signatures
+        self.functions = {
+            "sqpmethod": {
+                "jac_fg": _Callback("cdmp_jac_fg", [x, p], [one, x, g, jac],
+                                    lambda z, _: [z @ z, 2 * z, *self.jacobian(z)]),
+                "hess_lag": _Callback("cdmp_hess_lag", [x, p, one, g], [ca.Sparsity.dense(n, n)],
+                                      lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g).ravel()])},
+            "ipopt": {
+                "grad_f": _Callback("cdmp_grad_f", [x, p], [one, x], lambda z, _: [z @ z, 2 * z]),
+                "jac_g": _Callback("cdmp_jac_g", [x, p], [g, jac], lambda z, _: list(self.jacobian(z))),
+                "hess_lag": _Callback("cdmp_hess_lag", [x, p, one, g], [ca.Sparsity.upper(n)],
+                                      lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g)[rows, cols]])}}
+
+    def set_data(self, t, nominal, sens, gamma, p, targets):
+        """Point data: times (capacity,), nominal ``y, dy/dt, d2y/dt2`` (capacity, d) each,
+        sensitivities ``Phi, dPhi, ddPhi`` (capacity, n_basis) each, the ZBF rate, the safe-set
+        parameters, and per target its nominal position (d,), sensitivity row (n_basis,) and
+        ``(point, tolerance)`` (d + 1,)."""
+        self._nominal, self._sens = nominal, sens
+        Phi, dPhi, ddPhi = sens
+        self._rows = self.SIGNS[None, :, None] * np.stack([Phi, Phi, dPhi, ddPhi], axis=1)  # (cap, 4, nb)
+        for f in self._point:
+            f.inputs[1][:] = t
+            f.inputs[2][:] = gamma
+            f.inputs[3][:] = p[:, None]
+        self._y_targets = np.array([y for y, _, _ in targets])  # (n_targets, d)
+        self._phi_targets = np.array([phi for _, phi, _ in targets])  # (n_targets, nb)
+        for f in self._target:
+            f.inputs[1][:] = np.array([q for _, _, q in targets]).T
+
+    def _motion(self, z, k):
+        """Write the motion at ``z`` into the inputs of the point and target functions of order ``k``."""
+        Z = z.reshape(self.nb, self.d, order="F")
+        (y_nom, v_nom, a_nom), (Phi, dPhi, ddPhi) = self._nominal, self._sens
+        dy = Phi @ Z
+        u = self._point[k].inputs[0]  # (4 d, capacity)
+        d = self.d
+        u[:d] = (y_nom - dy).T
+        u[d:2 * d] = dy.T
+        u[2 * d:3 * d] = (v_nom - dPhi @ Z).T
+        u[3 * d:] = (a_nom - ddPhi @ Z).T
+        self._target[k].inputs[0][:] = (self._y_targets - self._phi_targets @ Z).T
+
+    def values(self, z):
+        """``g`` at ``z = vec(zeta)``; shape (n_g,)."""
+        self._motion(z, 0)
+        return np.concatenate([self._point[0]()[0].T.ravel(), self._target[0]()[0].ravel()])
+
+    def jacobian(self, z):
+        """``g`` (n_g,) and ``dg/dz`` (n_g, n_z), the latter flattened column by column."""
+        self._motion(z, 1)
+        c, J = self._point[1]()
+        ct, Jt = self._target[1]()
+        d, nb = self.d, self.nb
+        J = J.reshape(self.n_c, d, 4, self.capacity, order="F")  # dc_i/du_(x, j) at point k
+        jac = np.empty((self.n_g, d, nb))
+        jac[:self.capacity * self.n_c] = np.einsum("ijxk,kxb->kijb", J, self._rows).reshape(-1, d, nb)
+        # the targets' positions are y_nominal - zeta^T phi
+        jac[self.capacity * self.n_c:] = -Jt.reshape(d, self.n_targets, order="F").T[:, :, None] * \
+            self._phi_targets[:, None, :]
+        return np.concatenate([c.T.ravel(), ct.ravel()]), jac.reshape(self.n_g, d * nb).ravel(order="F")
+
+    def hessian(self, z, lam_f, lam_g):
+        """Hessian of ``lam_f |z|^2 + lam_g . g`` at ``z``, made positive definite; shape (n_z, n_z)."""
+        self._motion(z, 2)
+        d, nb, cap, n_c = self.d, self.nb, self.capacity, self.n_c
+        self._point[2].inputs[4][:] = lam_g[:cap * n_c].reshape(cap, n_c).T
+        self._target[2].inputs[2][:] = lam_g[cap * n_c:]
+        W = self._point[2]()[0].reshape(d, 4, d, 4, cap, order="F")  # W[j, x, l, y, k]
+        # H[j b, l c] = sum_k sum_xy W[j, x, l, y, k] rows[k, x, b] rows[k, y, c], in two products
+        A = np.matmul(W.transpose(4, 0, 2, 3, 1).reshape(cap, d * d * 4, 4), self._rows)
+        A = A.reshape(cap, d, d, 4, nb).transpose(0, 3, 1, 2, 4).reshape(cap * 4, d * d * nb)
+        H = (A.T @ self._rows.reshape(cap * 4, nb)).reshape(d, d, nb, nb).transpose(0, 2, 1, 3)
+        Wt = self._target[2]()[0].reshape(d, d, self.n_targets, order="F")
+        H = H + np.einsum("jlt,tb,tc->jblc", Wt, self._phi_targets, self._phi_targets)
+        n = d * nb
+        H = H.reshape(n, n) + 2 * float(lam_f[0]) * np.eye(n)
+        # the QP needs a convex model: eigenvalues below HESSIAN_FLOOR (the constraints'
+        # curvature times large multipliers, far from a solution) are raised to it
+        try:
+            np.linalg.cholesky(H - HESSIAN_FLOOR * np.eye(n))
+            return H
+        except np.linalg.LinAlgError:
+            lam, V = np.linalg.eigh(H)
+            return (V * np.maximum(lam, HESSIAN_FLOOR)) @ V.T
+
+
+def _derivatives(fun, order, n):
+    """``fun(u, *args) -> c`` mapped over ``n`` points, with dense outputs: for ``order`` 0,
+    ``c``; 1, ``(c, dc/du)``; 2, the Hessian in ``u`` of ``lam . c`` (``lam`` an extra input)."""
+    args = [ca.SX.sym(f"a{i}", fun.sparsity_in(i)) for i in range(fun.n_in())]
+    c = fun(*args)
+    if order == 0:
+        out = [c]
+    elif order == 1:
+        out = [c, ca.jacobian(c, args[0])]
+    else:
+        lam = ca.SX.sym("lam", c.numel())
+        args.append(lam)
+        out = [ca.hessian(ca.dot(lam, c), args[0])[0]]
+    return ca.Function(f"{fun.name()}_{order}", args, [ca.densify(o) for o in out]).map(n)
+
+
+class _Buffered:
+    """A CasADi function evaluated in place: ``inputs`` and ``outputs`` are numpy arrays of its
+    (dense) shapes bound to its buffers, so a call converts nothing. Returns ``outputs``."""
+
+    def __init__(self, fun):
+        self._fun = fun
+        self._buffer, self._evaluate = fun.buffer()
+        flat_in = [np.zeros(fun.nnz_in(i)) for i in range(fun.n_in())]
+        flat_out = [np.zeros(fun.nnz_out(i)) for i in range(fun.n_out())]
+        for i, a in enumerate(flat_in):
+            self._buffer.set_arg(i, memoryview(a))
+        for i, a in enumerate(flat_out):
+            self._buffer.set_res(i, memoryview(a))
+        self.inputs = [a.reshape(fun.size_in(i), order="F") for i, a in enumerate(flat_in)]
+        self.outputs = [a.reshape(fun.size_out(i), order="F") for i, a in enumerate(flat_out)]
+
+    def __call__(self):
+        self._evaluate()
+        if self._buffer.ret() != 0:
+            raise RuntimeError(f"evaluating {self._fun.name()} failed")
+        return self.outputs
+
+
+class _Callback(ca.Callback):
+    """A numpy function as a CasADi function of dense arguments, on CasADi's buffers: ``fun``
+    gets each input's values as a 1-D array (column-major) and returns each output's likewise."""
+
+    def __init__(self, name, inputs, outputs, fun):
+        ca.Callback.__init__(self)
+        self._inputs, self._outputs, self._fun = inputs, outputs, fun
+        self.construct(name, {})
+
+    def get_n_in(self):
+        return len(self._inputs)
+
+    def get_n_out(self):
+        return len(self._outputs)
+
+    def get_sparsity_in(self, i):
+        return self._inputs[i]
+
+    def get_sparsity_out(self, i):
+        return self._outputs[i]
+
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, arg, res):
+        # an empty input comes as None, and so does an output CasADi does not need
+        out = self._fun(*(np.empty(0) if a is None else np.frombuffer(a, dtype=float) for a in arg))
+        for r, o in zip(res, out):
+            if r is not None:
+                np.frombuffer(r, dtype=float)[:] = o
+        return 0
 
 
 @contextlib.contextmanager
