@@ -77,11 +77,15 @@ def forcing_features(s, centers, widths):
     array, shape (n, n_basis)
         ``s * psi_i(s) / sum_j psi_j(s)``.
     """
-    s = np.asarray(s, dtype=float)[:, None]
-    log_psi = -widths * (s - centers) ** 2
-    log_psi -= log_psi.max(axis=1, keepdims=True)  # normalise before exp: no 0/0 far from centres
-    psi = np.exp(log_psi)
-    return s * psi / psi.sum(axis=1, keepdims=True)
+    s = np.asarray(s, dtype=float)
+    # computed as (n_basis, n), so that the sums over the basis run along contiguous memory
+    log_psi = np.subtract.outer(centers, s)
+    log_psi *= log_psi
+    log_psi *= -np.asarray(widths)[:, None]
+    log_psi -= log_psi.max(axis=0)  # normalise before exp: no 0/0 far from centres
+    psi = np.exp(log_psi, out=log_psi)
+    psi *= s / psi.sum(axis=0)
+    return psi.T
 
 
 def _system_matrix(alpha_z, beta_z, tau):

@@ -12,12 +12,19 @@ from __future__ import annotations
 
 import time
 
+import casadi as ca
 import numpy as np
 
 from ..certify import certify
 from ..result import Result
 
 METHODS = ("exact", "collocation")
+
+# CasADi opens a solver plugin (a shared library) on its first use; open them with the package, so
+# that the first plan's timing measures planning and not the dynamic linker (about 3 ms)
+for _plugin in ("ipopt", "sqpmethod"):
+    ca.load_nlpsol(_plugin)
+ca.load_conic("daqp")
 
 
 def solve(problem, method="exact", **options):

@@ -50,7 +50,13 @@ FALLBACK_STARTS = 3
 """Starts (the first: previous or nominal, then the smallest detours) that a fallback NLP solver
 is given when the first solver converged on none; more only made failing scenes slower."""
 ADD_PER_RUN = 8
-"""Points the exchange loop adds over each violated stretch (besides its worst point)."""
+"""Points the exchange loop adds over each violated stretch in its first round (besides its worst
+point); doubled every round."""
+MAX_ROUNDS_INSIDE = 3
+PASSES_THROUGH = "the motion keeps passing through an obstacle between the constraint points"
+"""A start is given up when, this many exchange rounds in a row, the solution enters the unsafe
+set between its points: it is on the wrong side of a thin obstacle (the nominal motion through a
+wall), and more points only move where it slips through."""
 ZETA_BOUND = 20.0
 """Bound on every entry of ``zeta``, in units of ``alpha_z beta_z`` times the motion size (the
 forcing that holds the motion that far from its goal): solutions of the experiments stay below 1,
@@ -62,8 +68,8 @@ MAX_POINTS = 20000
 """Largest accepted initial grid (10000 points take about 25 s)."""
 NLP_SOLVERS = {
     "sqpmethod": ("sqpmethod",
-                  {"qpsol": "qpoases", "qpsol_options": {"printLevel": "none", "error_on_fail": False},
-                   "max_iter_ls": 20, "max_iter": 150, "print_time": False,
+                  {"qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
+                   "max_iter_ls": 20, "max_iter": 40, "print_time": False,
                    "print_header": False, "print_iteration": False, "print_status": False,
                    "error_on_fail": False},
                   {}),
@@ -196,11 +202,12 @@ class Planner:
     # ------------------------------------------------------------------ numerics
     def _margins(self, pr, nominal, Z):
         """Dense check: for each grid time, the smallest relative margin of the untightened
-        constraints (negative = violated); shape (n,)."""
+        constraints (negative = violated), and ``h``; shapes (n,)."""
         R = self.R
         y_nom, v_nom, a_nom = nominal
         dy = R.Phi @ Z
-        m = (pr.safe_set.h(y_nom - dy, R.t) - 0.5 * pr.tighten) / pr.scale
+        h = pr.safe_set.h(y_nom - dy, R.t)
+        m = (h - 0.5 * pr.tighten) / pr.scale
         m[0] = np.inf  # h at the fixed start is not the solver's to change (see the coarse grid)
         if pr.epsilon is not None:
             m = np.minimum(m, (pr.epsilon - np.linalg.norm(dy, axis=1)) / pr.epsilon)
@@ -212,7 +219,7 @@ class Planner:
                 m = np.minimum(m, (bound[0] - np.linalg.norm(vec, axis=1)) / bound[0])
             else:
                 m = np.minimum(m, ((bound - np.abs(vec)) / bound).min(axis=1))
-        return m
+        return m, h
 
     @staticmethod
     def _violated_points(margins, per_run, limit=64):
@@ -280,10 +287,6 @@ class Planner:
             stats = solver.stats()
         except RuntimeError:  # CasADi leaves the status unset when sqpmethod's QP fails
             stats = {"return_status": "QP_failed"}
-        if not stats.get("success"):
-            # qpOASES hot-starts each QP from the last one, also across solves, and cannot once
-            # a QP failed: the next solve gets a fresh solver (building one takes a millisecond)
-            del self._solvers[key]
         return Z, np.asarray(sol["lam_g"]).ravel(), stats
 
     def _run_start(self, pr, nominal, Z0, warm, name):
@@ -301,14 +304,14 @@ class Planner:
         # in time even when a detour clears it
         active = set(self.coarse.tolist())
         for Z in (Z0, 0 * Z0) if np.any(Z0) else (Z0,):
-            active.update(self._violated_points(self._margins(pr, nominal, Z), per_run=0))
+            active.update(self._violated_points(self._margins(pr, nominal, Z)[0], per_run=0))
         lam = None
         if warm is not None:
             active.update(warm[2])
             lam = warm[1] if len(warm[2]) == len(active) else None
         Z, lam, status, iters = self._exchange(pr, nominal, Z0, lam, active, pr.gamma, name,
                                                self.max_iter_per_start)
-        if status != "success":
+        if status not in ("success", PASSES_THROUGH):  # a looser barrier does not stop that
             Z, lam = Z0, None
             for factor in (8, 4, 2, 1):
                 Z, lam, status, more = self._exchange(pr, nominal, Z, lam, active, factor * pr.gamma,
@@ -321,10 +324,10 @@ class Planner:
     def _exchange(self, pr, nominal, Z, lam, active, gamma, name, budget):
         """Solve, check densely, add the worst violated points, re-solve warm (updates ``active``)
         until no point is violated or ``budget`` iterations are spent."""
-        iters, status = 0, "success"
+        iters, status, inside = 0, "success", 0
         if budget <= 0:
             return Z, lam, f"no convergence within {self.max_iter_per_start} iterations", 0
-        for _ in range(self.max_rounds):
+        for round_ in range(self.max_rounds):
             Z, lam_new, stats = self._solve_nlp(pr, nominal, active, Z, lam, gamma, name)
             iters += int(stats.get("iter_count", 0))
             status = _status(stats)
@@ -334,7 +337,14 @@ class Planner:
                 status = f"no convergence within {self.max_iter_per_start} iterations"
                 break
             lam = lam_new
-            new = [i for i in self._violated_points(self._margins(pr, nominal, Z), per_run=ADD_PER_RUN)
+            margins, h = self._margins(pr, nominal, Z)
+            inside = inside + 1 if h.min() < 0 else 0
+            if inside == MAX_ROUNDS_INSIDE:
+                status = PASSES_THROUGH
+                break
+            # twice as many points per stretch each round: a motion that keeps slipping through
+            # a thin obstacle between the points soon finds the stretch covered densely
+            new = [i for i in self._violated_points(margins, per_run=ADD_PER_RUN << round_)
                    if i not in active]
             if not new:
                 break
@@ -380,17 +390,20 @@ class Planner:
             return result
 
         def starts():
-            first = self.nlp_solvers[0]
-            previous = [("previous", self._warm[0])] if warm and self._warm is not None else []
-            if previous:  # the usual re-plan: tried before any other guess is even made
+            # the previous solution (the usual re-plan) and the nominal motion are tried before
+            # the detours are even made
+            first, guesses = self.nlp_solvers[0], []
+            if warm and self._warm is not None:
                 kept["previous"] = self._warm
-                yield f"previous / {first}", self._warm[0]
-            guesses = previous + [("nominal" if i == 0 else f"detour {i}", g) for i, g in
-                                  enumerate(initial_guesses(pr, self.R, max_detours=self.max_starts - 1))]
-            for k, solver in enumerate(self.nlp_solvers):
-                tried = guesses if k == 0 else guesses[:FALLBACK_STARTS]
-                yield from ((f"{name} / {solver}", g) for name, g in tried
-                            if (name, solver) != ("previous", first))
+                guesses.append(("previous", self._warm[0]))
+            guesses.append(("nominal", np.zeros_like(pr.dmp.weights)))
+            yield from ((f"{name} / {first}", g) for name, g in guesses)
+            detours = [(f"detour {i}", g) for i, g in
+                       enumerate(initial_guesses(pr, self.R, max_detours=self.max_starts - 1)[1:], 1)]
+            yield from ((f"{name} / {first}", g) for name, g in detours)
+            guesses += detours
+            for solver in self.nlp_solvers[1:]:
+                yield from ((f"{name} / {solver}", g) for name, g in guesses[:FALLBACK_STARTS])
 
         return first_certified(starts(), attempt, t_start)
 
@@ -448,7 +461,7 @@ class _Oracle:
                 "grad_f": _Callback("cdmp_grad_f", [x, p], [one, x], lambda z, _: [z @ z, 2 * z]),
                 "jac_g": _Callback("cdmp_jac_g", [x, p], [g, jac], lambda z, _: list(self.jacobian(z))),
                 "hess_lag": _Callback("cdmp_hess_lag", [x, p, one, g], [ca.Sparsity.upper(n)],
-                                      lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g)[rows, cols]])}}
+                                      lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g, 0.0)[rows, cols]])}}
 
     def set_data(self, t, nominal, sens, gamma, p, targets):
         """Point data: times (capacity,), nominal ``y, dy/dt, d2y/dt2`` (capacity, d) each,
@@ -499,8 +512,10 @@ class _Oracle:
             self._phi_targets[:, None, :]
         return np.concatenate([c.T.ravel(), ct.ravel()]), jac.reshape(self.n_g, d * nb).ravel(order="F")
 
-    def hessian(self, z, lam_f, lam_g):
-        """Hessian of ``lam_f |z|^2 + lam_g . g`` at ``z``, made positive definite; shape (n_z, n_z)."""
+    def hessian(self, z, lam_f, lam_g, floor=HESSIAN_FLOOR):
+        """Hessian of ``lam_f |z|^2 + lam_g . g`` at ``z``, with its eigenvalues raised to at least
+        ``floor`` (for a QP; IPOPT corrects the inertia itself and gets ``floor = 0``, unchanged);
+        shape (n_z, n_z)."""
         self._motion(z, 2)
         d, nb, cap, n_c = self.d, self.nb, self.capacity, self.n_c
         self._point[2].inputs[4][:] = lam_g[:cap * n_c].reshape(cap, n_c).T
@@ -514,14 +529,16 @@ class _Oracle:
         H = H + np.einsum("jlt,tb,tc->jblc", Wt, self._phi_targets, self._phi_targets)
         n = d * nb
         H = H.reshape(n, n) + 2 * float(lam_f[0]) * np.eye(n)
-        # the QP needs a convex model: eigenvalues below HESSIAN_FLOOR (the constraints'
-        # curvature times large multipliers, far from a solution) are raised to it
+        if not floor:
+            return H
+        # a QP needs a convex model: eigenvalues below the floor (the constraints' curvature
+        # times large multipliers, far from a solution) are raised to it
         try:
-            np.linalg.cholesky(H - HESSIAN_FLOOR * np.eye(n))
+            np.linalg.cholesky(H - floor * np.eye(n))
             return H
         except np.linalg.LinAlgError:
             lam, V = np.linalg.eigh(H)
-            return (V * np.maximum(lam, HESSIAN_FLOOR)) @ V.T
+            return (V * np.maximum(lam, floor)) @ V.T
 
 
 def _derivatives(fun, order, n):
