@@ -128,22 +128,24 @@ def integrate(alpha_z, beta_z, tau, dt, x0, forcing_half_steps):
     F = np.asarray(forcing_half_steps, dtype=float)
     n_steps = (F.shape[0] - 1) // 2
     x0 = np.asarray(x0, dtype=float)
-    F0, Fm, F1 = F[0:-1:2], F[1::2], F[2::2]
-    u = np.stack([N[0][i] * F0 + N[1][i] * Fm + N[2][i] * F1 for i in range(2)], axis=1)
     x = np.empty((n_steps + 1,) + x0.shape)
     x[0] = x0
     if n_steps == 0:
         return x
-    x[1] = M @ x0 + u[0]
+    # the inputs and the filter work on (..., time) arrays: time runs along contiguous memory
+    Ft = F.T
+    F0, Fm, F1 = Ft[:, 0:-1:2], Ft[:, 1::2], Ft[:, 2::2]
+    u = [N[0][i] * F0 + N[1][i] * Fm + N[2][i] * F1 for i in range(2)]  # u_k per row of x: (m, n)
+    x[1] = M @ x0 + np.stack([u[0][:, 0], u[1][:, 0]])
     if n_steps == 1:
         return x
     # x_{k+2} - tr(M) x_{k+1} + det(M) x_k = u_{k+1} + (M - tr(M) I) u_k   (Cayley-Hamilton)
     tr, det = np.trace(M), np.linalg.det(M)
     C = M - tr * eye
-    v = np.stack([u[1:, i] + C[i, 0] * u[:-1, 0] + C[i, 1] * u[:-1, 1] for i in range(2)], axis=1)
+    v = np.stack([u[i][:, 1:] + C[i, 0] * u[0][:, :-1] + C[i, 1] * u[1][:, :-1] for i in range(2)])
     a = np.array([1.0, -tr, det])
-    zi = np.stack([tr * x[1] - det * x[0], -det * x[1]])  # (2 delays, 2, m)
-    x[2:], _ = lfilter([1.0], a, v, axis=0, zi=zi)
+    zi = np.stack([tr * x[1] - det * x[0], -det * x[1]], axis=-1)  # (2, m, 2 delays)
+    x[2:] = lfilter([1.0], a, v, axis=-1, zi=zi)[0].transpose(2, 0, 1)
     return x
 
 
@@ -181,13 +183,13 @@ class Responses:
     dPhi: np.ndarray
     ddPhi: np.ndarray
 
-    def motion(self, y0, goal, weights):
+    def motion(self, y0, goal, weights, rows=slice(None)):
         """Position, velocity and acceleration from rest at ``y0`` (d,) towards ``goal`` (d,) with
-        ``weights`` (n_basis, d), on the grid ``t``; each of shape (n, d)."""
+        ``weights`` (n_basis, d), on the grid ``t`` (or its ``rows``); each of shape (n, d)."""
         e0 = np.asarray(y0) - np.asarray(goal)
-        return (goal + self.P[:, :1] * e0 + self.Phi @ weights,
-                self.dP[:, :1] * e0 + self.dPhi @ weights,
-                self.ddP[:, :1] * e0 + self.ddPhi @ weights)
+        return (goal + self.P[rows, :1] * e0 + self.Phi[rows] @ weights,
+                self.dP[rows, :1] * e0 + self.dPhi[rows] @ weights,
+                self.ddP[rows, :1] * e0 + self.ddPhi[rows] @ weights)
 
 
 @dataclass(frozen=True)

@@ -33,10 +33,6 @@ limits and the deviation bound are imposed 0.5 % tighter than asked and accepted
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import os
-import sys
 import time
 
 import casadi as ca
@@ -58,10 +54,12 @@ PASSES_THROUGH = "the motion keeps passing through an obstacle between the const
 set between its points: it is on the wrong side of a thin obstacle (the nominal motion through a
 wall), and more points only move where it slips through."""
 ZETA_BOUND = 20.0
-"""Bound on every entry of ``zeta``, in units of ``alpha_z beta_z`` times the motion size (the
-forcing that holds the motion that far from its goal): solutions of the experiments stay below 1,
-and without a bound a start whose linearisation is poor (the nominal motion through a thin wall)
-can jump to perturbations a million times larger."""
+"""Bound on every entry of ``zeta``, in units of :func:`_zeta_unit`: solutions of the experiments
+stay below 1, and without a bound a start whose linearisation is poor (the nominal motion through
+a thin wall) can jump to perturbations a million times larger."""
+TOL_DU = 1e-5
+"""SQP's tolerance on the gradient of the Lagrangian, in units of :func:`_zeta_unit` (the last
+iteration to 1e-6 absolute only refined zeta in its fifth digit)."""
 HESSIAN_FLOOR = 0.1
 """Smallest eigenvalue of the Hessian model passed to the QP (the objective's own is 2)."""
 MAX_POINTS = 20000
@@ -82,7 +80,6 @@ NLP_SOLVERS = {
 """NLP solvers the exact method can use: name -> (CasADi plugin, options, extra warm-start options)."""
 
 
-_LIBC = ctypes.CDLL(None)
 _RESPONSES = {}
 
 
@@ -242,10 +239,10 @@ class Planner:
 
     def _via_data(self, pr):
         """Per target: nominal position (d,), sensitivity row (n_basis,) and (point, tolerance)."""
-        blocks = []
+        dmp, blocks = pr.dmp, []
         for via in _targets(pr):
-            Rv = _responses(pr.dmp, via.t, self.samples_per_tau)
-            y_nom = Rv.motion(pr.dmp.y0, pr.dmp.goal, pr.dmp.weights)[0][-1]
+            Rv = _responses(dmp, via.t, self.samples_per_tau)
+            y_nom = Rv.motion(dmp.y0, dmp.goal, dmp.weights, rows=[-1])[0][0]
             blocks.append((y_nom, Rv.Phi[-1], np.concatenate([via.point, [_TIGHT * via.tolerance]])))
         return blocks
 
@@ -256,8 +253,9 @@ class Planner:
             plugin, cold, warm_options = NLP_SOLVERS[name]
             options = dict(cold, **warm_options) if warm else dict(cold)
             options.update(self._g.functions[plugin], no_nlp_grad=True)
-            with _quiet_stdout():  # qpOASES prints its licence banner on construction
-                self._solvers[key] = ca.nlpsol(f"cdmp_{name}", plugin, self._nlp, options)
+            if plugin == "sqpmethod":  # its dual tolerance is absolute: scaled to zeta's size
+                options["tol_du"] = TOL_DU * _zeta_unit(self.problem)
+            self._solvers[key] = ca.nlpsol(f"cdmp_{name}", plugin, self._nlp, options)
         return self._solvers[key]
 
     def _solve_nlp(self, pr, nominal, active, Z0, lam0, gamma, name):
@@ -269,11 +267,11 @@ class Planner:
         R = self.R
         self._g.set_data(t=R.t[pad], nominal=[m[pad] for m in nominal],
                          sens=[S[pad] for S in (R.Phi, R.dPhi, R.ddPhi)], gamma=gamma,
-                         p=pr.safe_set.params(), targets=self._via_data(pr))
+                         p=pr.safe_set.params(), targets=self._via_data(pr), n_points=len(idx))
         lbg = np.zeros((self._nlp_capacity, self._n_c))
         lbg[len(idx):] = -np.inf
         lbg = np.concatenate([lbg.ravel(), np.zeros(len(_targets(pr)))])
-        bound = ZETA_BOUND * pr.dmp.alpha_z * pr.dmp.beta_z * pr.scale
+        bound = ZETA_BOUND * _zeta_unit(pr)
         args = {"x0": np.clip(Z0.ravel(order="F"), -bound, bound), "lbg": lbg, "ubg": np.inf,
                 "lbx": -bound, "ubx": bound}
         warm = lam0 is not None and len(lam0) == len(lbg)
@@ -424,27 +422,25 @@ class _Oracle:
     """The exact NLP evaluated numerically: constraints ``g(zeta) >= 0``, their Jacobian and the
     Hessian of the Lagrangian, all exact.
 
-    The motion at the constraint points is an affine map of ``zeta``, ``u_k = b_k + M_k zeta``
-    (numpy matrix products with the sensitivity rows); the constraints at each point and their
-    first and second derivatives with respect to ``u_k`` come from CasADi functions mapped over
-    the points. The chain rule then gives ``J_k = dc/du M_k`` and the Hessian
-    ``2 lam_f I + sum_k M_k^T (sum_i lam_ki d2c_i/du2) M_k``. CasADi gets them as callbacks, so
-    building the NLP differentiates nothing symbolically, and the point data change between
-    solves without a rebuild.
+    At each constraint point ``k`` the motion ``u_k`` is an affine map of ``zeta``,
+    ``u_k = b_k + U_k vec(zeta)``, with ``U_k`` made of the sensitivity rows. The constraints at a
+    point, and their first and second derivatives with respect to ``u_k``, come from CasADi
+    functions mapped over the points; the chain rule gives the Jacobian ``dc/du U_k`` and the
+    Hessian ``2 lam_f I + sum_k U_k^T (sum_i lam_ki d2c_i/du2) U_k``. Targets (via points and the
+    goal) are handled the same way with ``u = y``. CasADi gets these as callbacks, so building
+    the NLP differentiates nothing symbolically, and the point data change between solves without
+    a rebuild.
 
     ``g`` is ordered point by point (``n_c`` constraints each, ``capacity`` points), then the
     targets; ``zeta`` enters as ``vec(zeta)`` (column-major, index ``j n_basis + b``).
     """
 
-    SIGNS = np.array([-1.0, 1.0, -1.0, -1.0])
-    """d(u)/d(zeta[b, j]) is the sensitivity row times these, for u = (y, y_nominal - y, v, a)."""
-
     def __init__(self, point, target, n_basis, n_dims, capacity, n_targets):
         self.nb, self.d, self.capacity, self.n_targets = n_basis, n_dims, capacity, n_targets
         self.n_c = point.size1_out(0)
         self.n_g = capacity * self.n_c + n_targets
-        self._point = [_Buffered(_derivatives(point, k, capacity)) for k in range(3)]
-        self._target = [_Buffered(_derivatives(target, k, n_targets)) for k in range(3)]
+        self._groups = [[_Buffered(_derivatives(f, k, n)) for k in range(3)]
+                        for f, n in ((point, capacity), (target, n_targets))]
         n = n_basis * n_dims
         x, p, one = ca.Sparsity.dense(n, 1), ca.Sparsity(0, 0), ca.Sparsity.dense(1, 1)
         g, jac = ca.Sparsity.dense(self.n_g, 1), ca.Sparsity.dense(self.n_g, n)
@@ -463,71 +459,71 @@ class _Oracle:
                 "hess_lag": _Callback("cdmp_hess_lag", [x, p, one, g], [ca.Sparsity.upper(n)],
                                       lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g, 0.0)[rows, cols]])}}
 
-    def set_data(self, t, nominal, sens, gamma, p, targets):
+    def set_data(self, t, nominal, sens, gamma, p, targets, n_points):
         """Point data: times (capacity,), nominal ``y, dy/dt, d2y/dt2`` (capacity, d) each,
         sensitivities ``Phi, dPhi, ddPhi`` (capacity, n_basis) each, the ZBF rate, the safe-set
-        parameters, and per target its nominal position (d,), sensitivity row (n_basis,) and
-        ``(point, tolerance)`` (d + 1,)."""
-        self._nominal, self._sens = nominal, sens
-        Phi, dPhi, ddPhi = sens
-        self._rows = self.SIGNS[None, :, None] * np.stack([Phi, Phi, dPhi, ddPhi], axis=1)  # (cap, 4, nb)
-        for f in self._point:
+        parameters, per target its nominal position (d,), sensitivity row (n_basis,) and
+        ``(point, tolerance)`` (d + 1,), and how many of the points are used (the rest pad)."""
+        self._n_points = n_points
+        (y_nom, v_nom, a_nom), (Phi, dPhi, ddPhi) = nominal, sens
+        # u = (y, y_nominal - y, dy/dt, d2y/dt2) at the points, y at the targets
+        self._base = [np.hstack([y_nom, 0 * y_nom, v_nom, a_nom]),
+                      np.array([y for y, _, _ in targets])]  # u at zeta = 0: (m, len(u))
+        # u_k = base_k + S_k @ zeta per dimension: the blocks of S are signed sensitivity rows
+        self._S = [np.stack([-Phi, Phi, -dPhi, -ddPhi], axis=1),
+                   -np.array([phi for _, phi, _ in targets])[:, None, :]]  # (m, blocks, n_basis)
+        for f in self._groups[0]:
             f.inputs[1][:] = t
             f.inputs[2][:] = gamma
             f.inputs[3][:] = p[:, None]
-        self._y_targets = np.array([y for y, _, _ in targets])  # (n_targets, d)
-        self._phi_targets = np.array([phi for _, phi, _ in targets])  # (n_targets, nb)
-        for f in self._target:
+        for f in self._groups[1]:
             f.inputs[1][:] = np.array([q for _, _, q in targets]).T
 
-    def _motion(self, z, k):
-        """Write the motion at ``z`` into the inputs of the point and target functions of order ``k``."""
+    def _evaluate(self, z, order, lam_g=None):
+        """Evaluate the functions of ``order`` at the motion for ``z``; per group (points,
+        targets): its outputs."""
         Z = z.reshape(self.nb, self.d, order="F")
-        (y_nom, v_nom, a_nom), (Phi, dPhi, ddPhi) = self._nominal, self._sens
-        dy = Phi @ Z
-        u = self._point[k].inputs[0]  # (4 d, capacity)
-        d = self.d
-        u[:d] = (y_nom - dy).T
-        u[d:2 * d] = dy.T
-        u[2 * d:3 * d] = (v_nom - dPhi @ Z).T
-        u[3 * d:] = (a_nom - ddPhi @ Z).T
-        self._target[k].inputs[0][:] = (self._y_targets - self._phi_targets @ Z).T
+        out, offset = [], 0
+        for group, base, S in zip(self._groups, self._base, self._S):
+            f = group[order]
+            f.inputs[0][:] = (base + (S @ Z).reshape(len(S), -1)).T
+            if order == 2:
+                m = f.inputs[-1].size
+                f.inputs[-1][:] = lam_g[offset:offset + m].reshape(f.inputs[-1].shape[::-1]).T
+                offset += m
+            out.append(f())
+        return out
 
     def values(self, z):
         """``g`` at ``z = vec(zeta)``; shape (n_g,)."""
-        self._motion(z, 0)
-        return np.concatenate([self._point[0]()[0].T.ravel(), self._target[0]()[0].ravel()])
+        return np.concatenate([c.T.ravel() for c, in self._evaluate(z, 0)])
 
     def jacobian(self, z):
         """``g`` (n_g,) and ``dg/dz`` (n_g, n_z), the latter flattened column by column."""
-        self._motion(z, 1)
-        c, J = self._point[1]()
-        ct, Jt = self._target[1]()
-        d, nb = self.d, self.nb
-        J = J.reshape(self.n_c, d, 4, self.capacity, order="F")  # dc_i/du_(x, j) at point k
-        jac = np.empty((self.n_g, d, nb))
-        jac[:self.capacity * self.n_c] = np.einsum("ijxk,kxb->kijb", J, self._rows).reshape(-1, d, nb)
-        # the targets' positions are y_nominal - zeta^T phi
-        jac[self.capacity * self.n_c:] = -Jt.reshape(d, self.n_targets, order="F").T[:, :, None] * \
-            self._phi_targets[:, None, :]
-        return np.concatenate([c.T.ravel(), ct.ravel()]), jac.reshape(self.n_g, d * nb).ravel(order="F")
+        values, rows = [], []
+        for (c, J), S in zip(self._evaluate(z, 1), self._S):
+            m, blocks, nb = S.shape
+            values.append(c.T.ravel())
+            J = J.reshape(c.shape[0], self.d, blocks, m, order="F")  # dc_i/du_(x, j) at point k
+            rows.append(np.einsum("ijxk,kxb->kijb", J, S).reshape(-1, self.d * nb))
+        return np.concatenate(values), np.vstack(rows).ravel(order="F")
 
     def hessian(self, z, lam_f, lam_g, floor=HESSIAN_FLOOR):
         """Hessian of ``lam_f |z|^2 + lam_g . g`` at ``z``, with its eigenvalues raised to at least
         ``floor`` (for a QP; IPOPT corrects the inertia itself and gets ``floor = 0``, unchanged);
         shape (n_z, n_z)."""
-        self._motion(z, 2)
-        d, nb, cap, n_c = self.d, self.nb, self.capacity, self.n_c
-        self._point[2].inputs[4][:] = lam_g[:cap * n_c].reshape(cap, n_c).T
-        self._target[2].inputs[2][:] = lam_g[cap * n_c:]
-        W = self._point[2]()[0].reshape(d, 4, d, 4, cap, order="F")  # W[j, x, l, y, k]
-        # H[j b, l c] = sum_k sum_xy W[j, x, l, y, k] rows[k, x, b] rows[k, y, c], in two products
-        A = np.matmul(W.transpose(4, 0, 2, 3, 1).reshape(cap, d * d * 4, 4), self._rows)
-        A = A.reshape(cap, d, d, 4, nb).transpose(0, 3, 1, 2, 4).reshape(cap * 4, d * d * nb)
-        H = (A.T @ self._rows.reshape(cap * 4, nb)).reshape(d, d, nb, nb).transpose(0, 2, 1, 3)
-        Wt = self._target[2]()[0].reshape(d, d, self.n_targets, order="F")
-        H = H + np.einsum("jlt,tb,tc->jblc", Wt, self._phi_targets, self._phi_targets)
+        d, nb = self.d, self.nb
         n = d * nb
+        H = np.zeros((d, nb, d, nb))
+        for (W,), S, m in zip(self._evaluate(z, 2, lam_g), self._S, (self._n_points, self.n_targets)):
+            blocks = S.shape[1]
+            S = S[:m]  # the padding slots have no multipliers
+            # W[k, x, j, y, l] = sum_i lam_i d2c_i / du_(x, j) du_(y, l) at point k; then
+            # H[j b, l c] = sum_k sum_xy S[k, x, b] W[k, x, j, y, l] S[k, y, c], in two products
+            W = W.reshape(d, blocks, d, blocks, -1, order="F")[..., :m].transpose(4, 1, 0, 2, 3)
+            A = np.matmul(W.reshape(m, blocks * d * d, blocks), S)  # (k, (x, j, l), c)
+            A = A.reshape(m * blocks, d * d * nb)
+            H += (S.reshape(m * blocks, nb).T @ A).reshape(nb, d, d, nb).transpose(1, 0, 2, 3)
         H = H.reshape(n, n) + 2 * float(lam_f[0]) * np.eye(n)
         if not floor:
             return H
@@ -613,21 +609,10 @@ class _Callback(ca.Callback):
         return 0
 
 
-@contextlib.contextmanager
-def _quiet_stdout():
-    """Silence standard output for the duration, at both levels: CasADi routes its plugins' text
-    to Python's ``sys.stdout`` (swapped here), other C code writes to file descriptor 1 (pointed
-    at /dev/null, and C's own buffer flushed before it is restored)."""
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null, contextlib.redirect_stdout(null):
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        _LIBC.fflush(None)
-        os.dup2(saved, 1)
-        os.close(saved)
+def _zeta_unit(problem):
+    """``alpha_z beta_z`` times the motion size: the forcing that holds the motion that far from its
+    goal, the natural unit of ``zeta``."""
+    return problem.dmp.alpha_z * problem.dmp.beta_z * problem.scale
 
 
 def _targets(problem):
