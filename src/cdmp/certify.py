@@ -23,6 +23,7 @@ The certificate never looks at a solver's internals: it re-integrates the DMP OD
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
@@ -73,8 +74,10 @@ class Certificate:
                 for k, v in asdict(self).items()}
 
 
-def _lyapunov(dmp):
-    A = _system_matrix(dmp.alpha_z, dmp.beta_z, dmp.tau)
+@lru_cache(maxsize=64)
+def _lyapunov(alpha_z, beta_z, tau):
+    """``P`` of the module docstring (item 3) and its extreme eigenvalues, per DMP gains."""
+    A = _system_matrix(alpha_z, beta_z, tau)
     P = solve_continuous_lyapunov(A.T, -np.eye(2))
     lam = np.linalg.eigvalsh(P)
     return P, lam[0], lam[-1]
@@ -88,7 +91,7 @@ def state_bound(dmp, x, t):
     decay of ``W``, and ``W(T) + beta F_T / alpha_s`` from integrating ``beta |f| / tau`` with
     ``|f(t)| <= F_T exp(-alpha_s (t - T) / tau)``.
     """
-    P, lam_min, lam_max = _lyapunov(dmp)
+    P, lam_min, lam_max = _lyapunov(dmp.alpha_z, dmp.beta_z, dmp.tau)
     mu, beta = 1.0 / (2 * lam_max), np.sqrt(P[1, 1])
     W = np.sqrt(np.einsum("id,ij,jd->", x, P, x))
     f_max = float(phase(t, dmp.alpha_s, dmp.tau)) * np.linalg.norm(dmp.weights, axis=1).max()

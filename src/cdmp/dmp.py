@@ -132,7 +132,7 @@ def integrate(alpha_z, beta_z, tau, dt, x0, forcing_half_steps):
     x[0] = x0
     if n_steps == 0:
         return x
-    # the inputs and the filter work on (..., time) arrays: time runs along contiguous memory
+    # the inputs and the filter work on (column, time) arrays
     Ft = F.T
     F0, Fm, F1 = Ft[:, 0:-1:2], Ft[:, 1::2], Ft[:, 2::2]
     u = [N[0][i] * F0 + N[1][i] * Fm + N[2][i] * F1 for i in range(2)]  # u_k per row of x: (m, n)

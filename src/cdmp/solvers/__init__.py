@@ -165,6 +165,49 @@ def _perpendicular_directions(v, grad):
     return dirs
 
 
+def _worst_violation(problem, responses):
+    """Where the nominal motion violates the tightened safe set the most: ``None`` if it does
+    not, else the nominal position and velocity (n, d), the worst index, the violated stretch
+    around it and the gradient of ``h`` there (central differences; only a direction is needed)."""
+    dmp, safe = problem.dmp, problem.safe_set
+    R = responses
+    y_nom, v_nom, _ = R.motion(dmp.y0, dmp.goal, dmp.weights)
+    h = safe.h(y_nom, R.t)
+    bad = h < 2 * problem.tighten
+    if not bad.any():
+        return None
+    j = int(np.argmin(h))
+    a_idx, b_idx = j, j
+    while a_idx > 0 and bad[a_idx - 1]:
+        a_idx -= 1
+    while b_idx < len(h) - 1 and bad[b_idx + 1]:
+        b_idx += 1
+    e = 1e-6 * problem.scale
+    grad = np.array([(safe.h(y_nom[j] + e * u, R.t[j]) - safe.h(y_nom[j] - e * u, R.t[j]))[0] / (2 * e)
+                     for u in np.eye(dmp.n_dims)])
+    return y_nom, v_nom, j, (a_idx, b_idx), grad
+
+
+def path_is_blocked(problem, responses):
+    """True if an obstacle blocks the nominal path: where the nominal motion violates the safe set
+    the most, ``h`` increases mostly along the motion (a wall across it, or a ball hit near its
+    centre) rather than sideways. A local solver started from the nominal motion then pushes it
+    back and forth along the path instead of around the obstacle, so detours should go first."""
+    worst = _worst_violation(problem, responses)
+    if worst is None:
+        return False
+    _, v_nom, j, _, grad = worst
+    v, g = np.linalg.norm(v_nom[j]), np.linalg.norm(grad)
+    if v < 1e-12 or g < 1e-12:
+        return True
+    return abs(grad @ v_nom[j]) / (v * g) > BLOCKING_COSINE
+
+
+BLOCKING_COSINE = 0.7
+"""|cos| of the angle between the gradient of ``h`` and the motion above which the path counts as
+blocked (45 degrees)."""
+
+
 def initial_guesses(problem, responses, max_detours=6):
     """Initial guesses for ``zeta``: zero (the nominal motion), then detours.
 
@@ -186,23 +229,12 @@ def initial_guesses(problem, responses, max_detours=6):
     """
     dmp, safe = problem.dmp, problem.safe_set
     R = responses
-    y_nom, v_nom, _ = R.motion(dmp.y0, dmp.goal, dmp.weights)
-    h = safe.h(y_nom, R.t)
-    target = 2 * problem.tighten
     guesses = [np.zeros_like(dmp.weights)]
-    if h.min() >= target:
+    worst = _worst_violation(problem, R)
+    if worst is None:
         return guesses
-    j = int(np.argmin(h))
-    bad = h < target
-    a_idx, b_idx = j, j
-    while a_idx > 0 and bad[a_idx - 1]:
-        a_idx -= 1
-    while b_idx < len(h) - 1 and bad[b_idx + 1]:
-        b_idx += 1
+    y_nom, v_nom, j, (a_idx, b_idx), grad = worst
     window = slice(a_idx, b_idx + 1)
-    eps_fd = 1e-6 * problem.scale
-    grad = np.array([(safe.h(y_nom[j] + eps_fd * e, R.t[j]) - h[j])[0] / eps_fd
-                     for e in np.eye(dmp.n_dims)])
     amplitudes = problem.scale * np.geomspace(0.01, 3.0, 40)
     ramp = max(0.1 * dmp.tau, 0.5 * (R.t[b_idx] - R.t[a_idx]))
     A = R.Phi
@@ -210,7 +242,7 @@ def initial_guesses(problem, responses, max_detours=6):
     candidates = []
     for u in _perpendicular_directions(v_nom[j], grad):
         for a in amplitudes:
-            if safe.h(y_nom[window] + a * u, R.t[window]).min() >= 2 * target:
+            if safe.h(y_nom[window] + a * u, R.t[window]).min() >= 4 * problem.tighten:
                 candidates.append((a, u))
                 break
     for a, u in sorted(candidates, key=lambda c: c[0])[:max_detours]:

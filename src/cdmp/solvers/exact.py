@@ -39,7 +39,7 @@ import casadi as ca
 import numpy as np
 
 from ..problem import Problem, ViaPoint
-from . import conclude, first_certified, initial_guesses
+from . import conclude, first_certified, initial_guesses, path_is_blocked
 
 _TIGHT = 0.995
 FALLBACK_STARTS = 3
@@ -388,18 +388,20 @@ class Planner:
             return result
 
         def starts():
-            # the previous solution (the usual re-plan) and the nominal motion are tried before
-            # the detours are even made
+            # the previous solution (the usual re-plan) first; then the nominal motion, and only
+            # once it failed the detours, unless an obstacle blocks the nominal path
             first, guesses = self.nlp_solvers[0], []
             if warm and self._warm is not None:
                 kept["previous"] = self._warm
                 guesses.append(("previous", self._warm[0]))
-            guesses.append(("nominal", np.zeros_like(pr.dmp.weights)))
+            later = [("nominal", np.zeros_like(pr.dmp.weights))]
+            if not path_is_blocked(pr, self.R):
+                guesses, later = guesses + later, []
             yield from ((f"{name} / {first}", g) for name, g in guesses)
             detours = [(f"detour {i}", g) for i, g in
                        enumerate(initial_guesses(pr, self.R, max_detours=self.max_starts - 1)[1:], 1)]
-            yield from ((f"{name} / {first}", g) for name, g in detours)
-            guesses += detours
+            yield from ((f"{name} / {first}", g) for name, g in detours + later)
+            guesses += detours + later
             for solver in self.nlp_solvers[1:]:
                 yield from ((f"{name} / {solver}", g) for name, g in guesses[:FALLBACK_STARTS])
 
