@@ -8,6 +8,7 @@ from scipy.integrate import solve_ivp
 
 from cdmp import DMP, Box, Limits, Moving, Problem, SafeSet, Sphere, ViaPoint, solve
 from cdmp.dmp import forcing_features, phase
+from cdmp.solvers import path_is_blocked
 from cdmp.solvers.exact import Planner
 
 
@@ -67,6 +68,59 @@ def test_thin_wall_is_crossed_over_the_top(line3d):
     at_wall = np.abs(y[:, 0] - 0.5) < 0.01
     assert at_wall.any() and y[at_wall, 2].min() > 0.15
     assert independent_min_h(r, safe) >= 0
+
+
+def test_a_wall_across_the_path_is_solved_from_a_detour_first(line3d):
+    wall = Box([0.5, 0, 0.0], [0.01, 0.3, 0.15])
+    problem = Problem(line3d, SafeSet(avoid=[wall]))
+    planner = Planner(problem)
+    assert path_is_blocked(problem, planner.R)
+    r = planner.solve()
+    assert r.certified and r.solver["start_used"].startswith("detour 1") and r.solver["starts"] == 1
+
+
+def test_a_ball_beside_the_path_keeps_the_nominal_start_first(line3d):
+    # the path passes 6 cm from the centre of a 10 cm ball: h grows sideways, not along it
+    problem = Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0.06, 0.04], 0.1)]))
+    assert not path_is_blocked(problem, Planner(problem).R)
+    assert solve(problem, method="exact").solver["start_used"].startswith("nominal")
+
+
+@pytest.mark.parametrize("limits", [Limits(), Limits(max_speed=2.0, max_acceleration=[30, 30, 40])])
+def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
+    safe = SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1), Box([0.3, 0.2, 0], [0.05, 0.05, 0.3], 0.01)],
+                   blend=0.02)
+    vias = [ViaPoint(t=0.4, point=[0.4, 0.0, 0.1], tolerance=0.01)]
+    planner = Planner(Problem(line3d, safe, epsilon=0.1, limits=limits, via_points=vias))
+    planner._build(64)
+    pr, R = planner.problem, planner.R
+    nominal = R.motion(line3d.y0, line3d.goal, line3d.weights)
+    idx = planner.coarse
+    pad = np.concatenate([idx, np.full(64 - len(idx), idx[0])])
+    oracle = planner._g
+    oracle.set_data(t=R.t[pad], nominal=[m[pad] for m in nominal],
+                    sens=[S[pad] for S in (R.Phi, R.dPhi, R.ddPhi)], gamma=pr.gamma,
+                    p=safe.params(), targets=planner._via_data(pr), n_points=len(idx))
+    rng = np.random.default_rng(0)
+    n = line3d.weights.size
+    z = 5 * rng.normal(size=n)
+    lam = -rng.uniform(size=oracle.n_g)
+    lam[len(idx) * oracle.n_c:64 * oracle.n_c] = 0  # padding slots carry no multipliers
+    g, J = oracle.jacobian(z)
+    J = J.reshape(oracle.n_g, n, order="F")
+    assert np.array_equal(g, oracle.values(z))
+    e = 1e-6
+    J_fd = np.array([(oracle.values(z + e * u) - oracle.values(z - e * u)) / (2 * e) for u in np.eye(n)]).T
+    assert np.abs(J - J_fd).max() <= 1e-6 * max(1.0, np.abs(J).max())
+
+    def lagrangian_gradient(z):
+        return 2 * z + oracle.jacobian(z)[1].reshape(oracle.n_g, n, order="F").T @ lam
+
+    H_fd = np.array([(lagrangian_gradient(z + e * u) - lagrangian_gradient(z - e * u)) / (2 * e)
+                     for u in np.eye(n)]).T
+    H = oracle.hessian(z, np.array([1.0]), lam, floor=0.0)
+    assert np.abs(H - H_fd).max() <= 1e-5 * max(1.0, np.abs(H).max())
+    assert np.linalg.eigvalsh(oracle.hessian(z, np.array([1.0]), 50 * lam)).min() >= 0.1 - 1e-9
 
 
 def test_stay_inside_workspace_box_is_certified(line3d):

@@ -287,9 +287,10 @@ class Planner:
             stats = {"return_status": "QP_failed"}
         return Z, np.asarray(sol["lam_g"]).ravel(), stats
 
-    def _run_start(self, pr, nominal, Z0, warm, name):
+    def _run_start(self, pr, nominal, seeds, Z0, warm, name):
         """Exchange loop from one initial guess with NLP solver ``name``; returns
-        (Z, lam, status, iterations, points).
+        (Z, lam, status, iterations, points). ``seeds`` are the points where the nominal motion
+        violates the constraints.
 
         It first solves at the problem's ``gamma``; if that fails it retries by continuation in
         the ZBF rate: a larger ``gamma`` only loosens ``dh/dt + gamma h >= 0`` (``h >= delta``
@@ -300,9 +301,9 @@ class Planner:
         # seeded with the worst point of every stretch where the guess, or the nominal motion,
         # violates the constraints: the nominal motion's violations say where an obstacle stands
         # in time even when a detour clears it
-        active = set(self.coarse.tolist())
-        for Z in (Z0, 0 * Z0) if np.any(Z0) else (Z0,):
-            active.update(self._violated_points(self._margins(pr, nominal, Z)[0], per_run=0))
+        active = set(self.coarse.tolist()) | seeds
+        if np.any(Z0):
+            active.update(self._violated_points(self._margins(pr, nominal, Z0)[0], per_run=0))
         lam = None
         if warm is not None:
             active.update(warm[2])
@@ -375,11 +376,12 @@ class Planner:
             build_s += time.perf_counter() - tb
         t_start = time.perf_counter()
         nominal = self.R.motion(pr.dmp.y0, pr.dmp.goal, pr.dmp.weights)
+        seeds = set(self._violated_points(self._margins(pr, nominal, 0 * pr.dmp.weights)[0], per_run=0))
         kept = {}
 
         def attempt(name, Z0):
             start, solver = name.rsplit(" / ", 1)
-            Z, lam, status, iters, active = self._run_start(pr, nominal, Z0, kept.get(start), solver)
+            Z, lam, status, iters, active = self._run_start(pr, nominal, seeds, Z0, kept.get(start), solver)
             info = {"method": "exact", "n_points": len(active), "iterations": iters,
                     "status": status, "cost": float(np.sum(Z**2)), "grid_points": len(self.R.t)}
             result = conclude(pr, Z, info, build_s, 0.0)
@@ -441,7 +443,7 @@ class _Oracle:
         self.nb, self.d, self.capacity, self.n_targets = n_basis, n_dims, capacity, n_targets
         self.n_c = point.size1_out(0)
         self.n_g = capacity * self.n_c + n_targets
-        self._groups = [[_Buffered(_derivatives(f, k, n)) for k in range(3)]
+        self._groups = [[_Buffered(d) for d in _derivatives(f, n)]
                         for f, n in ((point, capacity), (target, n_targets))]
         n = n_basis * n_dims
         x, p, one = ca.Sparsity.dense(n, 1), ca.Sparsity(0, 0), ca.Sparsity.dense(1, 1)
@@ -481,15 +483,15 @@ class _Oracle:
         for f in self._groups[1]:
             f.inputs[1][:] = np.array([q for _, _, q in targets]).T
 
-    def _evaluate(self, z, order, lam_g=None):
-        """Evaluate the functions of ``order`` at the motion for ``z``; per group (points,
-        targets): its outputs."""
+    def _evaluate(self, z, lam_g=None):
+        """The first derivatives (values and Jacobians) at the motion for ``z``, or with ``lam_g``
+        the second (Hessians of ``lam_g . g``); per group (points, targets): the outputs."""
         Z = z.reshape(self.nb, self.d, order="F")
         out, offset = [], 0
         for group, base, S in zip(self._groups, self._base, self._S):
-            f = group[order]
+            f = group[lam_g is not None]
             f.inputs[0][:] = (base + (S @ Z).reshape(len(S), -1)).T
-            if order == 2:
+            if lam_g is not None:
                 m = f.inputs[-1].size
                 f.inputs[-1][:] = lam_g[offset:offset + m].reshape(f.inputs[-1].shape[::-1]).T
                 offset += m
@@ -498,12 +500,12 @@ class _Oracle:
 
     def values(self, z):
         """``g`` at ``z = vec(zeta)``; shape (n_g,)."""
-        return np.concatenate([c.T.ravel() for c, in self._evaluate(z, 0)])
+        return np.concatenate([c.T.ravel() for c, _ in self._evaluate(z)])
 
     def jacobian(self, z):
         """``g`` (n_g,) and ``dg/dz`` (n_g, n_z), the latter flattened column by column."""
         values, rows = [], []
-        for (c, J), S in zip(self._evaluate(z, 1), self._S):
+        for (c, J), S in zip(self._evaluate(z), self._S):
             m, blocks, nb = S.shape
             values.append(c.T.ravel())
             J = J.reshape(c.shape[0], self.d, blocks, m, order="F")  # dc_i/du_(x, j) at point k
@@ -517,7 +519,7 @@ class _Oracle:
         d, nb = self.d, self.nb
         n = d * nb
         H = np.zeros((d, nb, d, nb))
-        for (W,), S, m in zip(self._evaluate(z, 2, lam_g), self._S, (self._n_points, self.n_targets)):
+        for (W,), S, m in zip(self._evaluate(z, lam_g), self._S, (self._n_points, self.n_targets)):
             blocks = S.shape[1]
             S = S[:m]  # the padding slots have no multipliers
             # W[k, x, j, y, l] = sum_i lam_i d2c_i / du_(x, j) du_(y, l) at point k; then
@@ -539,20 +541,16 @@ class _Oracle:
             return (V * np.maximum(lam, floor)) @ V.T
 
 
-def _derivatives(fun, order, n):
-    """``fun(u, *args) -> c`` mapped over ``n`` points, with dense outputs: for ``order`` 0,
-    ``c``; 1, ``(c, dc/du)``; 2, the Hessian in ``u`` of ``lam . c`` (``lam`` an extra input)."""
+def _derivatives(fun, n):
+    """``fun(u, *args) -> c`` mapped over ``n`` points, with dense outputs: the first derivatives,
+    ``(c, dc/du)``, and the second, the Hessian in ``u`` of ``lam . c`` (``lam`` an extra input)."""
     args = [ca.SX.sym(f"a{i}", fun.sparsity_in(i)) for i in range(fun.n_in())]
     c = fun(*args)
-    if order == 0:
-        out = [c]
-    elif order == 1:
-        out = [c, ca.jacobian(c, args[0])]
-    else:
-        lam = ca.SX.sym("lam", c.numel())
-        args.append(lam)
-        out = [ca.hessian(ca.dot(lam, c), args[0])[0]]
-    return ca.Function(f"{fun.name()}_{order}", args, [ca.densify(o) for o in out]).map(n)
+    lam = ca.SX.sym("lam", c.numel())
+    first = ca.Function(f"{fun.name()}_1", args, [c, ca.densify(ca.jacobian(c, args[0]))])
+    second = ca.Function(f"{fun.name()}_2", args + [lam],
+                         [ca.densify(ca.hessian(ca.dot(lam, c), args[0])[0])])
+    return first.map(n), second.map(n)
 
 
 class _Buffered:
