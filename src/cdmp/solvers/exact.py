@@ -57,6 +57,7 @@ ZETA_BOUND = 20.0
 """Bound on every entry of ``zeta``, in units of :func:`_zeta_unit`: solutions of the experiments
 stay below 1, and without a bound a start whose linearisation is poor (the nominal motion through
 a thin wall) can jump to perturbations a million times larger."""
+LEFT_BOX = "an SQP step left the bounds on zeta (its QP was infeasible)"
 TOL_DU = 1e-5
 """SQP's tolerance on the gradient of the Lagrangian, in units of :func:`_zeta_unit` (the last
 iteration to 1e-6 absolute only refined zeta in its fifth digit)."""
@@ -153,7 +154,9 @@ class Planner:
     # ------------------------------------------------------------------ symbolic structure
     def _point_function(self):
         """Constraints at one time, all in the form ``c >= 0``: ``(u, t, gamma, p) -> c`` with
-        ``u = (y, y_nominal - y, dy/dt, d2y/dt2)`` (4 d,)."""
+        ``u = (y, y_nominal - y, dy/dt, d2y/dt2)`` (4 d,). Bounds enter relative to themselves
+        (``1 - |v|^2 / b^2``), so that the NLP solver's absolute feasibility tolerance means the
+        same for every unit and size."""
         pr = self.problem
         d = pr.dmp.n_dims
         u = ca.SX.sym("u", 4 * d)
@@ -164,22 +167,24 @@ class Planner:
         delta = pr.tighten
         c = [h - delta, ca.dot(dh_dx, v) + dh_dt + gamma * (h - delta)]
         if pr.epsilon is not None:
-            c.append((_TIGHT * pr.epsilon) ** 2 - ca.sumsqr(dy))
+            c.append(1 - ca.sumsqr(dy) / (_TIGHT * pr.epsilon) ** 2)
         for bound, vec in ((pr.limits.max_speed, v), (pr.limits.max_acceleration, a)):
             if bound is None:
                 continue
             b = _TIGHT * bound
             if b.size == 1:
-                c.append(float(b[0]) ** 2 - ca.sumsqr(vec))
+                c.append(1 - ca.sumsqr(vec) / float(b[0]) ** 2)
             else:
-                c += [b - vec, b + vec]
+                c += [1 - vec / b, 1 + vec / b]
         return ca.Function("point", [u, t, gamma, p], [ca.vertcat(*c)])
 
     @staticmethod
     def _target_function(d):
-        """Pass within a tolerance of a point: ``(y, q = (point, tolerance)) -> c``."""
+        """Pass within a tolerance of a point: ``(y, q = (point, tolerance)) -> c``, relative to the
+        tolerance (in metres squared, a goal tolerance of 0.5 mm fell below the solver's
+        feasibility tolerance of 1e-6, and the motion ended 1 mm from the goal)."""
         y, q = ca.SX.sym("y", d), ca.SX.sym("q", d + 1)
-        return ca.Function("target", [y, q], [q[d] ** 2 - ca.sumsqr(y - q[:d])])
+        return ca.Function("target", [y, q], [1 - ca.sumsqr(y - q[:d]) / q[d] ** 2])
 
     def _build(self, capacity):
         """The NLP with room for ``capacity`` constraint points (unused slots get infinite
@@ -255,6 +260,7 @@ class Planner:
             options.update(self._g.functions[plugin], no_nlp_grad=True)
             if plugin == "sqpmethod":  # its dual tolerance is absolute: scaled to zeta's size
                 options["tol_du"] = TOL_DU * _zeta_unit(self.problem)
+                options["iteration_callback"] = self._g.left_box
             self._solvers[key] = ca.nlpsol(f"cdmp_{name}", plugin, self._nlp, options)
         return self._solvers[key]
 
@@ -270,8 +276,8 @@ class Planner:
                          p=pr.safe_set.params(), targets=self._via_data(pr), n_points=len(idx))
         lbg = np.zeros((self._nlp_capacity, self._n_c))
         lbg[len(idx):] = -np.inf
-        lbg = np.concatenate([lbg.ravel(), np.zeros(len(_targets(pr)))])
-        bound = ZETA_BOUND * _zeta_unit(pr)
+        lbg = np.concatenate([lbg.ravel(), np.zeros(self._g.n_g - lbg.size)])
+        bound = self._g.bound = ZETA_BOUND * _zeta_unit(pr)
         args = {"x0": np.clip(Z0.ravel(order="F"), -bound, bound), "lbg": lbg, "ubg": np.inf,
                 "lbx": -bound, "ubx": bound}
         warm = lam0 is not None and len(lam0) == len(lbg)
@@ -311,13 +317,20 @@ class Planner:
         Z, lam, status, iters = self._exchange(pr, nominal, Z0, lam, active, pr.gamma, name,
                                                self.max_iter_per_start)
         if status not in ("success", PASSES_THROUGH):  # a looser barrier does not stop that
-            Z, lam = Z0, None
+            Z, lam, relaxed = Z0, None, None
             for factor in (8, 4, 2, 1):
                 Z, lam, status, more = self._exchange(pr, nominal, Z, lam, active, factor * pr.gamma,
                                                       name, self.max_iter_per_start - iters)
                 iters += more
                 if status != "success":
                     break
+                relaxed = (Z, lam, factor)
+            if status != "success" and relaxed is not None:
+                # the last rate that converged: safe on the dense grid (the certificate decides),
+                # but not the barrier condition asked for, so it is not reported as a success
+                Z, lam, factor = relaxed
+                status = (f"converged only with the barrier rate relaxed to {factor} x gamma = "
+                          f"{factor * pr.gamma:.4g}")
         return Z, lam, status, iters, sorted(active)
 
     def _exchange(self, pr, nominal, Z, lam, active, gamma, name, budget):
@@ -442,7 +455,7 @@ class _Oracle:
     def __init__(self, point, target, n_basis, n_dims, capacity, n_targets):
         self.nb, self.d, self.capacity, self.n_targets = n_basis, n_dims, capacity, n_targets
         self.n_c = point.size1_out(0)
-        self.n_g = capacity * self.n_c + n_targets
+        self.n_g = capacity * self.n_c + n_targets * target.size1_out(0)
         self._groups = [[_Buffered(d) for d in _derivatives(f, n)]
                         for f, n in ((point, capacity), (target, n_targets))]
         n = n_basis * n_dims
@@ -450,6 +463,11 @@ class _Oracle:
         g, jac = ca.Sparsity.dense(self.n_g, 1), ca.Sparsity.dense(self.n_g, n)
         cols, rows = np.nonzero(np.tril(np.ones((n, n))))  # the upper triangle, column by column
         self.g = _Callback("cdmp_g", [x], [g], lambda z: [self.values(z)])
+        # SQP's iterations, stopped once an iterate leaves the box on zeta: sqpmethod takes the
+        # step of a QP that was infeasible (DAQP does not say so) and wanders off by 1e7
+        self.bound = np.inf
+        self.left_box = _Callback("cdmp_left_box", [x, one, g, x, g, p], [one],
+                                  lambda z, *_: [float(not np.all(np.abs(z) <= 1.000001 * self.bound))])
         # the derivative functions each NLP solver takes as options, with their signatures
         self.functions = {
             "sqpmethod": {
@@ -616,10 +634,12 @@ def _zeta_unit(problem):
 
 
 def _targets(problem):
-    """Points the motion must pass within a tolerance: the via points, and the goal at ``t_end``
-    (within half the goal tolerance: with large perturbations or slow gains the DMP need not have
-    settled by ``t_end`` on its own)."""
-    goal = ViaPoint(t=problem.t_end, point=problem.dmp.goal, tolerance=0.5 * problem.goal_tolerance)
+    """Points the motion must pass within a tolerance: the via points, and the goal at ``t_end``,
+    where the certificate checks it (with large perturbations, slow gains or large weights the DMP
+    need not have settled by ``t_end`` on its own). Both are imposed 0.5 % tighter, like the other
+    bounds (a goal tolerance of one half made a noisy demonstration that ends 7 mm from its goal at
+    ``t_end`` infeasible, with 5 mm allowed)."""
+    goal = ViaPoint(t=problem.t_end, point=problem.dmp.goal, tolerance=problem.goal_tolerance)
     return list(problem.via_points) + [goal]
 
 
@@ -629,6 +649,8 @@ def _status(stats):
         return "success"
     if s == "Infeasible_Problem_Detected":
         return "infeasible"
+    if s == "User_Requested_Stop":
+        return LEFT_BOX
     return s or "unknown"
 
 
