@@ -68,7 +68,7 @@ MAX_POINTS = 20000
 NLP_SOLVERS = {
     "sqpmethod": ("sqpmethod",
                   {"qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
-                   "max_iter_ls": 20, "max_iter": 40, "print_time": False,
+                   "max_iter_ls": 20, "max_iter": 25, "print_time": False,
                    "print_header": False, "print_iteration": False, "print_status": False,
                    "error_on_fail": False},
                   {}),
@@ -404,7 +404,8 @@ class Planner:
 
         def starts():
             # the previous solution (the usual re-plan) first; then the nominal motion, and only
-            # once it failed the detours, unless an obstacle blocks the nominal path
+            # once it failed the detours, unless an obstacle blocks the nominal path. Each start
+            # gets the fast solver, then (for the first few) the robust one, before the next
             first, guesses = self.nlp_solvers[0], []
             if warm and self._warm is not None:
                 kept["previous"] = self._warm
@@ -412,13 +413,18 @@ class Planner:
             later = [("nominal", np.zeros_like(pr.dmp.weights))]
             if not path_is_blocked(pr, self.R):
                 guesses, later = guesses + later, []
-            yield from ((f"{name} / {first}", g) for name, g in guesses)
-            detours = [(f"detour {i}", g) for i, g in
-                       enumerate(initial_guesses(pr, self.R, max_detours=self.max_starts - 1)[1:], 1)]
-            yield from ((f"{name} / {first}", g) for name, g in detours + later)
-            guesses += detours + later
-            for solver in self.nlp_solvers[1:]:
-                yield from ((f"{name} / {solver}", g) for name, g in guesses[:FALLBACK_STARTS])
+
+            def each(named):
+                for name, g in named:
+                    yield f"{name} / {first}", g
+                    if tried[0] < FALLBACK_STARTS:
+                        yield from ((f"{name} / {solver}", g) for solver in self.nlp_solvers[1:])
+                    tried[0] += 1
+
+            tried = [0]
+            yield from each(guesses)
+            yield from each([(f"detour {i}", g) for i, g in enumerate(
+                initial_guesses(pr, self.R, max_detours=self.max_starts - 1)[1:], 1)] + later)
 
         return first_certified(starts(), attempt, t_start)
 
