@@ -33,6 +33,7 @@ limits and the deviation bound are imposed 0.5 % tighter than asked and accepted
 
 from __future__ import annotations
 
+import itertools
 import time
 
 import casadi as ca
@@ -43,8 +44,8 @@ from . import conclude, first_certified, initial_guesses, path_is_blocked
 
 _TIGHT = 0.995
 FALLBACK_STARTS = 3
-"""Starts (the first: previous or nominal, then the smallest detours) that a fallback NLP solver
-is given when the first solver converged on none; more only made failing scenes slower."""
+"""Starts (in order: previous, nominal, then the smallest detours) that the fallback NLP solver
+gets, each right after the first solver failed on it; more only made failing scenes slower."""
 ADD_PER_RUN = 8
 """Points the exchange loop adds over each violated stretch in its first round (besides its worst
 point); doubled every round."""
@@ -110,10 +111,11 @@ class Planner:
     max_rounds : int
         Exchange-loop rounds per start.
     max_starts : int
-        Initial guesses tried (nominal first, then detours).
+        Initial guesses tried (nominal and detours; the detours first if the path is blocked).
     nlp_solvers : tuple of str
-        Names from :data:`NLP_SOLVERS`, tried in turn over all starts: by default CasADi's SQP
-        with qpOASES and the exact Hessian (fast), then IPOPT (robust) if no start converged.
+        Names from :data:`NLP_SOLVERS`, tried in turn on each start (the later ones on the first
+        :data:`FALLBACK_STARTS` only): by default CasADi's SQP with DAQP and the exact Hessian
+        (fast), then IPOPT (robust).
     max_iter_per_start : int
         Iteration budget of one start with one solver, shared by its exchange rounds and its
         gamma continuation.
@@ -402,29 +404,28 @@ class Planner:
                 self._warm = (Z, lam, active)
             return result
 
+        def detours():  # made only once the starts before them have failed
+            guesses = initial_guesses(pr, self.R, max_detours=self.max_starts - 1)[1:]
+            yield from ((f"detour {i}", g) for i, g in enumerate(guesses, 1))
+
         def starts():
-            # the previous solution (the usual re-plan) first; then the nominal motion, and only
-            # once it failed the detours, unless an obstacle blocks the nominal path. Each start
-            # gets the fast solver, then (for the first few) the robust one, before the next
-            first, guesses = self.nlp_solvers[0], []
+            # the previous solution (the usual re-plan) first, then the nominal motion and the
+            # detours, the detours first if an obstacle blocks the nominal path. Each of the first
+            # few starts gets the fast solver, then the robust one, before the next start
+            previous = []
             if warm and self._warm is not None:
                 kept["previous"] = self._warm
-                guesses.append(("previous", self._warm[0]))
-            later = [("nominal", np.zeros_like(pr.dmp.weights))]
-            if not path_is_blocked(pr, self.R):
-                guesses, later = guesses + later, []
-
-            def each(named):
-                for name, g in named:
-                    yield f"{name} / {first}", g
-                    if tried[0] < FALLBACK_STARTS:
-                        yield from ((f"{name} / {solver}", g) for solver in self.nlp_solvers[1:])
-                    tried[0] += 1
-
-            tried = [0]
-            yield from each(guesses)
-            yield from each([(f"detour {i}", g) for i, g in enumerate(
-                initial_guesses(pr, self.R, max_detours=self.max_starts - 1)[1:], 1)] + later)
+                previous = [("previous", self._warm[0])]
+            nominal = [("nominal", np.zeros_like(pr.dmp.weights))]
+            if path_is_blocked(pr, self.R):
+                ordered = itertools.chain(previous, detours(), nominal)
+            else:
+                ordered = itertools.chain(previous, nominal, detours())
+            first, rest = self.nlp_solvers[0], self.nlp_solvers[1:]
+            for k, (name, guess) in enumerate(ordered):
+                yield f"{name} / {first}", guess
+                if k < FALLBACK_STARTS:
+                    yield from ((f"{name} / {solver}", guess) for solver in rest)
 
         return first_certified(starts(), attempt, t_start)
 
