@@ -391,12 +391,19 @@ class Planner:
             build_s += time.perf_counter() - tb
         t_start = time.perf_counter()
         nominal = self.R.motion(pr.dmp.y0, pr.dmp.goal, pr.dmp.weights)
-        seeds = set(self._violated_points(self._margins(pr, nominal, 0 * pr.dmp.weights)[0], per_run=0))
-        kept = {}
+        kept, seeds = {}, {}
+
+        def nominal_violations():  # found once, when a fresh start first needs them
+            if not seeds:
+                seeds["nominal"] = set(self._violated_points(
+                    self._margins(pr, nominal, 0 * pr.dmp.weights)[0], per_run=0))
+            return seeds["nominal"]
 
         def attempt(name, Z0):
             start, solver = name.rsplit(" / ", 1)
-            Z, lam, status, iters, active = self._run_start(pr, nominal, seeds, Z0, kept.get(start), solver)
+            # the previous solution's points already cover its task
+            seeded = set() if start == "previous" else nominal_violations()
+            Z, lam, status, iters, active = self._run_start(pr, nominal, seeded, Z0, kept.get(start), solver)
             info = {"method": "exact", "n_points": len(active), "iterations": iters,
                     "status": status, "cost": float(np.sum(Z**2)), "grid_points": len(self.R.t)}
             result = conclude(pr, Z, info, build_s, 0.0)
@@ -416,11 +423,12 @@ class Planner:
             if warm and self._warm is not None:
                 kept["previous"] = self._warm
                 previous = [("previous", self._warm[0])]
-            nominal = [("nominal", np.zeros_like(pr.dmp.weights))]
-            if path_is_blocked(pr, self.R):
-                ordered = itertools.chain(previous, detours(), nominal)
-            else:
-                ordered = itertools.chain(previous, nominal, detours())
+            def fresh():  # decided only once the previous solution has failed
+                nominal = [("nominal", np.zeros_like(pr.dmp.weights))]
+                blocked = path_is_blocked(pr, self.R)
+                yield from itertools.chain(*((detours(), nominal) if blocked else (nominal, detours())))
+
+            ordered = itertools.chain(previous, fresh())
             first, rest = self.nlp_solvers[0], self.nlp_solvers[1:]
             for k, (name, guess) in enumerate(ordered):
                 yield f"{name} / {first}", guess
