@@ -1,8 +1,10 @@
 """Collocation (the paper's) against the exact method, in one process, on the wall hop and on a
-sphere on the path; the exact method's time against its number of constraint points; and warm
-re-planning after the goal moves by 5 cm.
+sphere on the path; the exact method's time against its number of constraint points; warm
+re-planning after the goal moves by 5 cm; and both methods again with a new ``cdmp solve``
+process per run.
 
-Every number is the median of ``--repeat`` runs after one warm-up run. Run from the repository:
+Every number is the median of ``--repeat`` runs (in one process after one warm-up run). Run from
+the repository:
 
     python benchmarks/bench_solvers.py [--repeat 5] [--quick]
 """
@@ -10,7 +12,10 @@ Every number is the median of ``--repeat`` runs after one warm-up run. Run from 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
+import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -74,6 +79,27 @@ def scaling(repeat, quick):
     print(f"fitted exponent: total time ~ points^{slope:.2f}")
 
 
+def fresh_processes(repeat):
+    """``cdmp solve`` in a new process per run, as a user (or a checker) calls it: the result's
+    ``timing.total_s`` then also carries each process's first-call costs (no sensitivities cached,
+    nothing warmed up)."""
+    print("\n| scene | new process per run: collocation n=50 total ms | exact total ms | ratio |")
+    print("|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "result.json"
+        for scene, path in SCENES.items():
+            totals = {}
+            for method in (["--method", "collocation", "--points", "50"], ["--method", "exact"]):
+                runs = []
+                for _ in range(repeat):
+                    subprocess.run(["cdmp", "solve", str(path), "--out", str(out), *method],
+                                   check=False, capture_output=True)
+                    runs.append(json.loads(out.read_text())["timing"]["total_s"])
+                totals[method[1]] = statistics.median(runs)
+            c, e = totals["collocation"], totals["exact"]
+            print(f"| {scene} | {c * 1e3:.1f} | {e * 1e3:.1f} | {c / e:.1f}x |")
+
+
 def replanning(repeat):
     print("\n| scene | re-plan after a 5 cm goal shift: median ms | max ms | certified |")
     print("|---|---|---|---|")
@@ -101,6 +127,7 @@ def main():
     compare(args.repeat, args.quick)
     scaling(args.repeat, args.quick)
     replanning(args.repeat)
+    fresh_processes(args.repeat)
 
 
 if __name__ == "__main__":

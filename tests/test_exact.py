@@ -120,6 +120,11 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
                      for u in np.eye(n)]).T
     H = oracle.hessian(z, np.array([1.0]), lam, floor=0.0)
     assert np.abs(H - H_fd).max() <= 1e-5 * max(1.0, np.abs(H).max())
+    # what the solvers receive: IPOPT the upper triangle, unmodified; the SQP the full matrix
+    ipopt = oracle.functions("ipopt")["hess_lag"](z, [], 1.0, lam)
+    assert np.allclose(np.asarray(ipopt), np.triu(H), rtol=1e-12, atol=1e-12)
+    sqp_jac = oracle.functions("sqpmethod")["jac_fg"](z, [])
+    assert np.allclose(np.asarray(sqp_jac[3]), J) and np.allclose(np.asarray(sqp_jac[1]).ravel(), 2 * z)
     assert np.linalg.eigvalsh(oracle.hessian(z, np.array([1.0]), 50 * lam)).min() >= 0.1 - 1e-9
 
 

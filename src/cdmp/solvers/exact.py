@@ -259,7 +259,7 @@ class Planner:
         if key not in self._solvers:
             plugin, cold, warm_options = NLP_SOLVERS[name]
             options = dict(cold, **warm_options) if warm else dict(cold)
-            options.update(self._g.functions[plugin], no_nlp_grad=True)
+            options.update(self._g.functions(plugin), no_nlp_grad=True)
             if plugin == "sqpmethod":  # its dual tolerance is absolute: scaled to zeta's size
                 options["tol_du"] = TOL_DU * _zeta_unit(self.problem)
                 options["iteration_callback"] = self._g.left_box
@@ -455,7 +455,8 @@ class _Oracle:
     Hessian of the Lagrangian, all exact.
 
     At each constraint point ``k`` the motion ``u_k`` is an affine map of ``zeta``,
-    ``u_k = b_k + U_k vec(zeta)``, with ``U_k`` made of the sensitivity rows. The constraints at a
+    ``u_k = b_k + U_k vec(zeta)``, where ``U_k`` repeats the same signed sensitivity rows ``S_k``
+    in every dimension (so products with it are taken block by block). The constraints at a
     point, and their first and second derivatives with respect to ``u_k``, come from CasADi
     functions mapped over the points; the chain rule gives the Jacobian ``dc/du U_k`` and the
     Hessian ``2 lam_f I + sum_k U_k^T (sum_i lam_ki d2c_i/du2) U_k``. Targets (via points and the
@@ -475,26 +476,36 @@ class _Oracle:
                         for f, n in ((point, capacity), (target, n_targets))]
         n = n_basis * n_dims
         x, p, one = ca.Sparsity.dense(n, 1), ca.Sparsity(0, 0), ca.Sparsity.dense(1, 1)
-        g, jac = ca.Sparsity.dense(self.n_g, 1), ca.Sparsity.dense(self.n_g, n)
-        cols, rows = np.nonzero(np.tril(np.ones((n, n))))  # the upper triangle, column by column
+        g = ca.Sparsity.dense(self.n_g, 1)
         self.g = _Callback("cdmp_g", [x], [g], lambda z: [self.values(z)])
         # SQP's iterations, stopped once an iterate leaves the box on zeta: sqpmethod takes the
         # step of a QP that was infeasible (DAQP does not say so) and wanders off by 1e7
         self.bound = np.inf
         self.left_box = _Callback("cdmp_left_box", [x, one, g, x, g, p], [one],
                                   lambda z, *_: [float(not np.all(np.abs(z) <= 1.000001 * self.bound))])
-        # the derivative functions each NLP solver takes as options, with their signatures
-        self.functions = {
-            "sqpmethod": {
-                "jac_fg": _Callback("cdmp_jac_fg", [x, p], [one, x, g, jac],
-                                    lambda z, _: [z @ z, 2 * z, *self.jacobian(z)]),
-                "hess_lag": _Callback("cdmp_hess_lag", [x, p, one, g], [ca.Sparsity.dense(n, n)],
-                                      lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g).ravel()])},
-            "ipopt": {
-                "grad_f": _Callback("cdmp_grad_f", [x, p], [one, x], lambda z, _: [z @ z, 2 * z]),
-                "jac_g": _Callback("cdmp_jac_g", [x, p], [g, jac], lambda z, _: list(self.jacobian(z))),
-                "hess_lag": _Callback("cdmp_hess_lag", [x, p, one, g], [ca.Sparsity.upper(n)],
-                                      lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g, 0.0)[rows, cols]])}}
+        self._functions = {}
+
+    def functions(self, plugin):
+        """The derivative functions the NLP solver ``plugin`` takes as options, with their
+        signatures (made on first use: most plans never reach IPOPT)."""
+        if plugin not in self._functions:
+            n = self.nb * self.d
+            x, p, one = ca.Sparsity.dense(n, 1), ca.Sparsity(0, 0), ca.Sparsity.dense(1, 1)
+            g, jac = ca.Sparsity.dense(self.n_g, 1), ca.Sparsity.dense(self.n_g, n)
+            if plugin == "sqpmethod":
+                self._functions[plugin] = {
+                    "jac_fg": _Callback("cdmp_jac_fg", [x, p], [one, x, g, jac],
+                                        lambda z, _: [z @ z, 2 * z, *self.jacobian(z)]),
+                    "hess_lag": _Callback("cdmp_hess_lag", [x, p, one, g], [ca.Sparsity.dense(n, n)],
+                                          lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g).ravel()])}
+            else:
+                cols, rows = np.nonzero(np.tril(np.ones((n, n))))  # the upper triangle, by columns
+                self._functions[plugin] = {
+                    "grad_f": _Callback("cdmp_grad_f", [x, p], [one, x], lambda z, _: [z @ z, 2 * z]),
+                    "jac_g": _Callback("cdmp_jac_g", [x, p], [g, jac], lambda z, _: list(self.jacobian(z))),
+                    "hess_lag": _Callback("cdmp_hess_lag", [x, p, one, g], [ca.Sparsity.upper(n)],
+                                          lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g, 0.0)[rows, cols]])}
+        return self._functions[plugin]
 
     def set_data(self, t, nominal, sens, gamma, p, targets, n_points):
         """Point data: times (capacity,), nominal ``y, dy/dt, d2y/dt2`` (capacity, d) each,
