@@ -340,7 +340,8 @@ class DMP:
         """
         t_end = 3.0 * self.tau if t_end is None else float(t_end)
         dt, n_steps = self._grid(t_end, samples_per_tau)
-        F = self._features_half_steps(dt, n_steps) @ self.weights
+        # computed as (d, n): integrate() reads each dimension along time
+        F = (self.weights.T @ self._features_half_steps(dt, n_steps).T).T
         z0 = np.zeros(self.n_dims) if yd0 is None else self.tau * np.asarray(yd0, dtype=float)
         x = integrate(self.alpha_z, self.beta_z, self.tau, dt, np.stack([self.y0 - self.goal, z0]), F)
         return self._kinematics(np.arange(n_steps + 1) * dt, x, F[::2])
