@@ -165,13 +165,14 @@ def _perpendicular_directions(v, grad):
     return dirs
 
 
-def _worst_violation(problem, responses):
+def _worst_violation(problem, responses, nominal=None):
     """Where the nominal motion violates the tightened safe set the most: ``None`` if it does
     not, else the nominal position and velocity (n, d), the worst index, the violated stretch
-    around it and the gradient of ``h`` there (central differences; only a direction is needed)."""
+    around it and the gradient of ``h`` there (central differences; only a direction is needed).
+    ``nominal`` is the nominal motion on the grid of ``responses``, if already at hand."""
     dmp, safe = problem.dmp, problem.safe_set
     R = responses
-    y_nom, v_nom, _ = R.motion(dmp.y0, dmp.goal, dmp.weights)
+    y_nom, v_nom, _ = R.motion(dmp.y0, dmp.goal, dmp.weights) if nominal is None else nominal
     h = safe.h(y_nom, R.t)
     bad = h < 2 * problem.tighten
     if not bad.any():
@@ -188,12 +189,12 @@ def _worst_violation(problem, responses):
     return y_nom, v_nom, j, (a_idx, b_idx), grad
 
 
-def path_is_blocked(problem, responses):
+def path_is_blocked(problem, responses, nominal=None):
     """True if an obstacle blocks the nominal path: where the nominal motion violates the safe set
     the most, ``h`` increases mostly along the motion (a wall across it, or a ball hit near its
     centre) rather than sideways. A local solver started from the nominal motion then pushes it
     back and forth along the path instead of around the obstacle, so detours should go first."""
-    worst = _worst_violation(problem, responses)
+    worst = _worst_violation(problem, responses, nominal)
     if worst is None:
         return False
     _, v_nom, j, _, grad = worst

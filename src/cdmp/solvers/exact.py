@@ -387,7 +387,7 @@ class Planner:
         build_s = self.build_s if self._nlp is None else 0.0
         if self._nlp is None:
             tb = time.perf_counter()
-            self._build(1 << int(np.ceil(np.log2(len(self.coarse) + 16))))
+            self._build(16 * int(np.ceil((len(self.coarse) + 16) / 16)))  # room for 16 more
             build_s += time.perf_counter() - tb
         t_start = time.perf_counter()
         nominal = self.R.motion(pr.dmp.y0, pr.dmp.goal, pr.dmp.weights)
@@ -424,9 +424,9 @@ class Planner:
                 kept["previous"] = self._warm
                 previous = [("previous", self._warm[0])]
             def fresh():  # decided only once the previous solution has failed
-                nominal = [("nominal", np.zeros_like(pr.dmp.weights))]
-                blocked = path_is_blocked(pr, self.R)
-                yield from itertools.chain(*((detours(), nominal) if blocked else (nominal, detours())))
+                start = [("nominal", np.zeros_like(pr.dmp.weights))]
+                blocked = path_is_blocked(pr, self.R, nominal)
+                yield from itertools.chain(*((detours(), start) if blocked else (start, detours())))
 
             ordered = itertools.chain(previous, fresh())
             first, rest = self.nlp_solvers[0], self.nlp_solvers[1:]
