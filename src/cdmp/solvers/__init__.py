@@ -241,11 +241,14 @@ def initial_guesses(problem, responses, max_detours=6):
     A = R.Phi
     AtA = A.T @ A + 1e-9 * np.trace(A.T @ A) / A.shape[1] * np.eye(A.shape[1])
     candidates = []
+    n = b_idx + 1 - a_idx
     for u in _perpendicular_directions(v_nom[j], grad):
-        for a in amplitudes:
-            if safe.h(y_nom[window] + a * u, R.t[window]).min() >= 4 * problem.tighten:
-                candidates.append((a, u))
-                break
+        # every amplitude at once: h over the shifted stretch, one row per amplitude
+        shifted = (y_nom[window][None] + amplitudes[:, None, None] * u).reshape(-1, dmp.n_dims)
+        clear = safe.h(shifted, np.tile(R.t[window], len(amplitudes))).reshape(-1, n).min(axis=1)
+        clear = np.flatnonzero(clear >= 4 * problem.tighten)
+        if clear.size:
+            candidates.append((amplitudes[clear[0]], u))
     for a, u in sorted(candidates, key=lambda c: c[0])[:max_detours]:
         D = _smooth_window(R.t, R.t[a_idx], R.t[b_idx], ramp)[:, None] * (1.2 * a * u)
         guesses.append(np.linalg.solve(AtA, A.T @ (-D)))
