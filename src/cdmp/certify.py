@@ -108,7 +108,8 @@ def local_acceleration_bound(dmp, y, yd, t, dt, err):
     """
     A = _system_matrix(dmp.alpha_z, dmp.beta_z, dmp.tau)
     F = phase(t - dt / 2, dmp.alpha_s, dmp.tau) * np.linalg.norm(dmp.weights, axis=1).max()
-    x = np.sqrt(np.sum((y - dmp.goal) ** 2, axis=1) + dmp.tau**2 * np.sum(yd**2, axis=1))
+    e = y - dmp.goal
+    x = np.sqrt(np.einsum("ij,ij->i", e, e) + dmp.tau**2 * np.einsum("ij,ij->i", yd, yd))
     x = (x + err + F * dt / (2 * dmp.tau)) * np.exp(np.linalg.norm(A, 2) * dt / 2)
     return ((dmp.alpha_z * dmp.beta_z + dmp.alpha_z) * x + F) / dmp.tau**2
 
@@ -145,7 +146,7 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     err = max(np.abs(y[::2] - yc).max(), dmp.tau * np.abs(yd[::2] - ydc).max())
 
     h = safe_set.h(y, t)
-    speed = np.linalg.norm(yd, axis=1)
+    speed = np.sqrt(np.einsum("ij,ij->i", yd, yd))
     acc = local_acceleration_bound(dmp, y, yd, t, dt, err)
     drop = (speed + err / dmp.tau) * dt / 2 + acc * dt**2 / 8 + safe_set.speed * dt / 2 + err
     lower = h - drop

@@ -308,9 +308,9 @@ class Planner:
         """
         # seeded with the worst point of every stretch where the guess, or the nominal motion,
         # violates the constraints: the nominal motion's violations say where an obstacle stands
-        # in time even when a detour clears it
+        # in time even when a detour clears it. A warm start brings its own points instead
         active = set(self.coarse.tolist()) | seeds
-        if np.any(Z0):
+        if np.any(Z0) and warm is None:
             active.update(self._violated_points(self._margins(pr, nominal, Z0)[0], per_run=0))
         lam = None
         if warm is not None:
