@@ -128,6 +128,21 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     assert np.linalg.eigvalsh(oracle.hessian(z, np.array([1.0]), 50 * lam)).min() >= 0.1 - 1e-9
 
 
+def test_a_noisy_demonstration_beside_a_thin_wall_reaches_its_goal_certified():
+    # 2 mm of noise makes weights of ~17000 (100 times alpha_z beta_z times the motion size) and a
+    # nominal motion that ends 1.9 mm from its goal at t_end (the tolerance is 1.3 mm): reaching it
+    # needs a perturbation as large as the weights, and a goal constraint as precise as its bound
+    t = np.linspace(0, 1, 201)
+    Y = np.outer(10 * t**3 - 15 * t**4 + 6 * t**5, [0.6, 0, 0]) + np.outer(64 * t**3 * (1 - t) ** 3, [0, 0, 0.05])
+    dmp = DMP().fit(t, Y + np.random.default_rng(1).normal(0, 0.002, Y.shape))
+    safe = SafeSet(avoid=[Box([0.3, 0, -0.1], [0.003, 0.3, 0.16])], margin=0.005)
+    problem = Problem(dmp, safe)
+    assert np.linalg.norm(dmp.rollout(problem.t_end)[1][-1] - dmp.goal) > problem.goal_tolerance
+    r = solve(problem, method="exact")
+    assert r.certified and r.certificate.goal_error <= problem.goal_tolerance
+    assert independent_min_h(r, safe) >= 0
+
+
 def test_stay_inside_workspace_box_is_certified(line3d):
     safe = SafeSet(stay_inside=[Box([0.5, 0, 0.0], [0.6, 0.2, 0.03])])
     _, y_nom, _, _ = line3d.rollout()

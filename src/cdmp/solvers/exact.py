@@ -654,9 +654,11 @@ class _Callback(ca.Callback):
 
 
 def _zeta_unit(problem):
-    """``alpha_z beta_z`` times the motion size: the forcing that holds the motion that far from its
-    goal, the natural unit of ``zeta``."""
-    return problem.dmp.alpha_z * problem.dmp.beta_z * problem.scale
+    """The natural unit of ``zeta``: ``alpha_z beta_z`` times the motion size (the forcing that
+    holds the motion that far from its goal), or the largest weight if that is larger (a noisy
+    demonstration's weights are 100 times larger, and cancelling them is a valid perturbation)."""
+    dmp = problem.dmp
+    return max(dmp.alpha_z * dmp.beta_z * problem.scale, float(np.abs(dmp.weights).max()))
 
 
 def _targets(problem):
