@@ -268,7 +268,7 @@ class Planner:
 
     def _solve_nlp(self, pr, nominal, active, Z0, lam0, gamma, name):
         if len(active) > self._nlp_capacity:
-            self._build(1 << int(np.ceil(np.log2(len(active)))))
+            self._build(_capacity(len(active)))
             lam0 = None
         idx = np.array(sorted(active))
         pad = np.concatenate([idx, np.full(self._nlp_capacity - len(idx), idx[0])])
@@ -387,7 +387,7 @@ class Planner:
         build_s = self.build_s if self._nlp is None else 0.0
         if self._nlp is None:
             tb = time.perf_counter()
-            self._build(16 * int(np.ceil((len(self.coarse) + 16) / 16)))  # room for 16 more
+            self._build(_capacity(len(self.coarse)))
             build_s += time.perf_counter() - tb
         t_start = time.perf_counter()
         nominal = self.R.motion(pr.dmp.y0, pr.dmp.goal, pr.dmp.weights)
@@ -651,6 +651,13 @@ class _Callback(ca.Callback):
             if r is not None:
                 np.frombuffer(r, dtype=float)[:] = o
         return 0
+
+
+def _capacity(n_points):
+    """Slots for ``n_points`` and 16 to 31 more: unused slots cost every evaluation (IPOPT keeps
+    their rows in its KKT system: 12-16 ms per iteration with 128 slots for 40 points, 3 ms with
+    48 for 31), and a larger NLP costs a rebuild of about 3 ms."""
+    return 16 * (int(np.ceil(n_points / 16)) + 1)
 
 
 def _zeta_unit(problem):
