@@ -75,7 +75,7 @@ NLP_SOLVERS = {
                   {}),
     "ipopt": ("ipopt",
               {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "ipopt.tol": 1e-8,
-               "ipopt.max_iter": 150, "ipopt.mumps_pivot_order": 0},
+               "ipopt.max_iter": 100, "ipopt.mumps_pivot_order": 0},
               {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-8,
                "ipopt.warm_start_mult_bound_push": 1e-8, "ipopt.mu_init": 1e-6}),
 }
