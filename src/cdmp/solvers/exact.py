@@ -65,7 +65,7 @@ iteration to 1e-6 absolute only refined zeta in its fifth digit)."""
 HESSIAN_FLOOR = 0.1
 """Smallest eigenvalue of the Hessian model passed to the QP (the objective's own is 2)."""
 MAX_POINTS = 20000
-"""Largest accepted initial grid (10000 points take about 25 s)."""
+"""Largest accepted initial grid (10000 points take about 0.7 s)."""
 NLP_SOLVERS = {
     "sqpmethod": ("sqpmethod",
                   {"qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
