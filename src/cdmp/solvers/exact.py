@@ -563,15 +563,18 @@ class _Oracle:
         d, nb = self.d, self.nb
         n = d * nb
         H = np.zeros((d, nb, d, nb))
-        for (W,), S, m in zip(self._evaluate(z, lam_g), self._S, (self._n_points, self.n_targets)):
+        outputs = self._evaluate(z, lam_g)
+        for (W,), group, S, m in zip(outputs, self._groups, self._S, (self._n_points, self.n_targets)):
             blocks = S.shape[1]
-            S = S[:m]  # the padding slots have no multipliers
+            # only points with a multiplier contribute (the active ones; never the padding)
+            k = np.flatnonzero(np.any(group[1].inputs[-1][:, :m] != 0, axis=0))
+            S = S[k]
             # W[k, x, j, y, l] = sum_i lam_i d2c_i / du_(x, j) du_(y, l) at point k; then
             # H[j b, l c] = sum_k sum_xy S[k, x, b] W[k, x, j, y, l] S[k, y, c], in two products
-            W = W.reshape(d, blocks, d, blocks, -1, order="F")[..., :m].transpose(4, 1, 0, 2, 3)
-            A = np.matmul(W.reshape(m, blocks * d * d, blocks), S)  # (k, (x, j, l), c)
-            A = A.reshape(m * blocks, d * d * nb)
-            H += (S.reshape(m * blocks, nb).T @ A).reshape(nb, d, d, nb).transpose(1, 0, 2, 3)
+            W = W.reshape(d, blocks, d, blocks, -1, order="F")[..., k].transpose(4, 1, 0, 2, 3)
+            A = np.matmul(W.reshape(len(k), blocks * d * d, blocks), S)  # (k, (x, j, l), c)
+            A = A.reshape(len(k) * blocks, d * d * nb)
+            H += (S.reshape(len(k) * blocks, nb).T @ A).reshape(nb, d, d, nb).transpose(1, 0, 2, 3)
         H = H.reshape(n, n) + 2 * float(lam_f[0]) * np.eye(n)
         if not floor:
             return H
