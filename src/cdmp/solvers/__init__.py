@@ -19,6 +19,9 @@ from ..certify import certify
 from ..result import Result
 
 METHODS = ("exact", "collocation")
+BLOCKING_COSINE = 0.7
+"""|cos| of the angle between the gradient of ``h`` and the motion above which the path counts as
+blocked (45 degrees)."""
 
 # CasADi opens a solver plugin (a shared library) on its first use; open them with the package, so
 # that the first plan's timing measures planning and not the dynamic linker (about 3 ms)
@@ -204,12 +207,7 @@ def path_is_blocked(problem, responses, nominal=None):
     return abs(grad @ v_nom[j]) / (v * g) > BLOCKING_COSINE
 
 
-BLOCKING_COSINE = 0.7
-"""|cos| of the angle between the gradient of ``h`` and the motion above which the path counts as
-blocked (45 degrees)."""
-
-
-def initial_guesses(problem, responses, max_detours=6):
+def initial_guesses(problem, responses, max_detours=6, nominal=None):
     """Initial guesses for ``zeta``: zero (the nominal motion), then detours.
 
     Parameters
@@ -218,6 +216,8 @@ def initial_guesses(problem, responses, max_detours=6):
     responses : Responses
         Sensitivities on a grid covering ``[0, t_end]``.
     max_detours : int
+    nominal : tuple of array, shape (n, d), optional
+        The nominal motion on that grid (position, velocity, acceleration), if already at hand.
 
     Returns
     -------
@@ -231,7 +231,7 @@ def initial_guesses(problem, responses, max_detours=6):
     dmp, safe = problem.dmp, problem.safe_set
     R = responses
     guesses = [np.zeros_like(dmp.weights)]
-    worst = _worst_violation(problem, R)
+    worst = _worst_violation(problem, R, nominal)
     if worst is None:
         return guesses
     y_nom, v_nom, j, (a_idx, b_idx), grad = worst

@@ -412,7 +412,7 @@ class Planner:
             return result
 
         def detours():  # made only once the starts before them have failed
-            guesses = initial_guesses(pr, self.R, max_detours=self.max_starts - 1)[1:]
+            guesses = initial_guesses(pr, self.R, max_detours=self.max_starts - 1, nominal=nominal)[1:]
             yield from ((f"detour {i}", g) for i, g in enumerate(guesses, 1))
 
         def starts():
@@ -475,8 +475,9 @@ class _Oracle:
         self._groups = [[_Buffered(d) for d in _derivatives(f, n)]
                         for f, n in ((point, capacity), (target, n_targets))]
         n = n_basis * n_dims
-        x, p, one = ca.Sparsity.dense(n, 1), ca.Sparsity(0, 0), ca.Sparsity.dense(1, 1)
-        g = ca.Sparsity.dense(self.n_g, 1)
+        # the shapes of zeta, of the (empty) parameters, of a scalar and of g, as CasADi needs them
+        self._shapes = x, p, one, g = (ca.Sparsity.dense(n, 1), ca.Sparsity(0, 0), ca.Sparsity.dense(1, 1),
+                                       ca.Sparsity.dense(self.n_g, 1))
         self.g = _Callback("cdmp_g", [x], [g], lambda z: [self.values(z)])
         # SQP's iterations, stopped once an iterate leaves the box on zeta: sqpmethod takes the
         # step of a QP that was infeasible (DAQP does not say so) and wanders off by 1e7
@@ -490,8 +491,8 @@ class _Oracle:
         signatures (made on first use: most plans never reach IPOPT)."""
         if plugin not in self._functions:
             n = self.nb * self.d
-            x, p, one = ca.Sparsity.dense(n, 1), ca.Sparsity(0, 0), ca.Sparsity.dense(1, 1)
-            g, jac = ca.Sparsity.dense(self.n_g, 1), ca.Sparsity.dense(self.n_g, n)
+            x, p, one, g = self._shapes
+            jac = ca.Sparsity.dense(self.n_g, n)
             if plugin == "sqpmethod":
                 self._functions[plugin] = {
                     "jac_fg": _Callback("cdmp_jac_fg", [x, p], [one, x, g, jac],
@@ -503,8 +504,9 @@ class _Oracle:
                 self._functions[plugin] = {
                     "grad_f": _Callback("cdmp_grad_f", [x, p], [one, x], lambda z, _: [z @ z, 2 * z]),
                     "jac_g": _Callback("cdmp_jac_g", [x, p], [g, jac], lambda z, _: list(self.jacobian(z))),
-                    "hess_lag": _Callback("cdmp_hess_lag", [x, p, one, g], [ca.Sparsity.upper(n)],
-                                          lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g, 0.0)[rows, cols]])}
+                    "hess_lag": _Callback(
+                        "cdmp_hess_lag", [x, p, one, g], [ca.Sparsity.upper(n)],
+                        lambda z, _, lam_f, lam_g: [self.hessian(z, lam_f, lam_g, 0.0)[rows, cols]])}
         return self._functions[plugin]
 
     def set_data(self, t, nominal, sens, gamma, p, targets, n_points):
