@@ -1,5 +1,7 @@
 """The exact (condensed) solver: end-to-end scenes, limits, re-planning, and no false certificate."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -8,8 +10,11 @@ from scipy.integrate import solve_ivp
 
 from cdmp import DMP, Box, Limits, Moving, Problem, SafeSet, Sphere, ViaPoint, solve
 from cdmp.dmp import forcing_features, phase
+from cdmp.scenario import load_scenario
 from cdmp.solvers import path_is_blocked
 from cdmp.solvers.exact import Planner
+
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 
 
 def min_jerk(start, goal, lift=0.0, n=200, duration=1.0):
@@ -224,6 +229,23 @@ def test_replanning_reuses_the_structure_and_warm_starts(line3d):
     assert planner.solve(safe_set=moved).certified
     with pytest.raises(ValueError, match="same shapes"):
         planner.solve(safe_set=SafeSet(avoid=[Box([0.5, 0, 0], [0.1, 0.1, 0.1])]))
+
+
+def test_replanning_starts_from_the_nominal_motion_when_it_is_the_better_start():
+    # fidelity.yaml's ball beside the path: 5 cm higher, the goal's nominal motion only grazes it.
+    # From the previous solution the SQP found a perturbation 45x larger than from the nominal
+    scenario = load_scenario(EXPERIMENTS / "fidelity.yaml")
+    problem = scenario.problem
+    goal = problem.dmp.goal + [0, 0.05, 0]
+    cold = Planner(problem).solve(goal=goal)
+    planner = Planner(problem)
+    assert planner.solve().certified
+    again = planner.solve(goal=goal)
+    assert again.certified and again.solver["start_used"].startswith("nominal")
+    assert again.solver["cost"] <= 1.01 * cold.solver["cost"]
+    # a ball moved off the path leaves the nominal motion safe: zeta = 0, the least perturbation
+    far = SafeSet(avoid=[Sphere([0.25, 0.6, 0.03], 0.04)])
+    assert planner.solve(safe_set=far).solver["cost"] == 0.0
 
 
 def test_start_inside_an_obstacle_is_rejected(line3d):

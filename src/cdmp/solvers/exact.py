@@ -204,21 +204,22 @@ class Planner:
         self._n_c = self._point.size1_out(0)
 
     # ------------------------------------------------------------------ numerics
-    def _margins(self, pr, nominal, Z):
-        """Dense check: for each grid time, the smallest relative margin of the untightened
-        constraints (negative = violated), and ``h``; shapes (n,)."""
-        R = self.R
-        y_nom, v_nom, a_nom = nominal
-        dy = R.Phi @ Z
-        h = pr.safe_set.h(y_nom - dy, R.t)
+    def _margins(self, pr, nominal, Z, stride=1):
+        """Dense check: for each grid time (or every ``stride``-th), the smallest relative margin
+        of the untightened constraints (negative = violated), and ``h``; shapes (n,)."""
+        R, rows = self.R, slice(None, None, stride)
+        y_nom, v_nom, a_nom = (m[rows] for m in nominal)
+        dy = R.Phi[rows] @ Z
+        h = pr.safe_set.h(y_nom - dy, R.t[rows])
         m = (h - 0.5 * pr.tighten) / pr.scale
         m[0] = np.inf  # h at the fixed start is not the solver's to change (see the coarse grid)
         if pr.epsilon is not None:
             m = np.minimum(m, (pr.epsilon - np.linalg.norm(dy, axis=1)) / pr.epsilon)
-        for bound, vec in ((pr.limits.max_speed, v_nom - R.dPhi @ Z),
-                           (pr.limits.max_acceleration, a_nom - R.ddPhi @ Z)):
+        for bound, vec, S in ((pr.limits.max_speed, v_nom, R.dPhi),
+                              (pr.limits.max_acceleration, a_nom, R.ddPhi)):
             if bound is None:
                 continue
+            vec = vec - S[rows] @ Z
             if bound.size == 1:
                 m = np.minimum(m, (bound[0] - np.linalg.norm(vec, axis=1)) / bound[0])
             else:
@@ -416,15 +417,18 @@ class Planner:
             yield from ((f"detour {i}", g) for i, g in enumerate(guesses, 1))
 
         def starts():
-            # the previous solution (the usual re-plan) first, then the nominal motion and the
-            # detours, the detours first if an obstacle blocks the nominal path. Each of the first
-            # few starts gets the fast solver, then the robust one, before the next start
-            previous = []
+            # the previous solution (the usual re-plan) first, unless the nominal motion is a
+            # better start for the new task; then the nominal motion and the detours, the detours
+            # first if an obstacle blocks the nominal path. Each of the first few starts gets the
+            # fast solver, then the robust one, before the next start
+            previous, start = [], [("nominal", np.zeros_like(pr.dmp.weights))]
             if warm and self._warm is not None:
                 kept["previous"] = self._warm
                 previous = [("previous", self._warm[0])]
-            def fresh():  # decided only once the previous solution has failed
-                start = [("nominal", np.zeros_like(pr.dmp.weights))]
+                if self._nominal_first(pr, nominal, self._warm[0]):
+                    previous, start = start + previous, []
+
+            def fresh():  # decided only once the starts before have failed
                 blocked = path_is_blocked(pr, self.R, nominal)
                 yield from itertools.chain(*((detours(), start) if blocked else (start, detours())))
 
@@ -436,6 +440,20 @@ class Planner:
                     yield from ((f"{name} / {solver}", guess) for solver in rest)
 
         return first_certified(starts(), attempt, t_start)
+
+    def _nominal_first(self, pr, nominal, Z_previous):
+        """Whether a re-plan should start from the nominal motion rather than the previous
+        solution: if the nominal motion already meets every constraint (``zeta = 0`` is then the
+        least perturbation there is), or if it is less violated than the previous solution and no
+        obstacle blocks it. After a goal shift that moves the path off an obstacle, the previous
+        solution led the SQP, in 7 iterations, to a perturbation 45 times larger than the one it
+        found from the nominal motion in 2 (``fidelity.yaml``, goal 5 cm higher). Only an order
+        is decided, so every fourth time of the dense grid is checked."""
+        m_nominal = self._margins(pr, nominal, 0 * Z_previous, stride=4)[0].min()
+        if m_nominal >= 0:
+            return True
+        return (self._margins(pr, nominal, Z_previous, stride=4)[0].min() < m_nominal
+                and not path_is_blocked(pr, self.R, nominal))
 
     def _task(self, goal, start, safe_set):
         pr = self.problem
