@@ -140,7 +140,7 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     half = samples_per_tau // 2
     # a whole number of coarse steps, so that every other fine sample is a coarse one
     t_end = dmp._grid(t_end, half)[1] * dmp.tau / half
-    t, y, yd, ydd = dmp.rollout(t_end, 2 * half)
+    t, y, yd, _ = dmp.rollout(t_end, 2 * half, acceleration=False)
     tc, yc, ydc, yddc = dmp.rollout(t_end, half)
     dt = t[1] - t[0]
     err = max(np.abs(y[::2] - yc).max(), dmp.tau * np.abs(yd[::2] - ydc).max())

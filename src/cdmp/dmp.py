@@ -24,6 +24,7 @@ second-order linear recurrence evaluated by :func:`scipy.signal.lfilter` (exactl
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 from scipy.signal import lfilter
@@ -101,6 +102,35 @@ def _rk4_step(A, dt, x, b0, bm, b1):
     return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
+@lru_cache(maxsize=64)
+def _rk4_recurrence(alpha_z, beta_z, tau, dt):
+    """One RK4 step of the transformation system, ``x+ = M x + Nt @ (f_0, f_1/2, f_1)``, and the
+    second-order recurrence it gives (Cayley-Hamilton: ``M^2 - tr(M) M + det(M) I = 0``)::
+
+        x_{k+2} - tr(M) x_{k+1} + det(M) x_k = sum_j taps[:, j] f(t_k + j dt/2),  j = 0..4
+
+    Returns
+    -------
+    M : array, shape (2, 2)
+    Nt : array, shape (2, 3)
+        Input column of each RK4 stage (``b = [0, f / tau]`` at ``t, t + dt/2, t + dt``).
+    taps : array, shape (2, 5)
+    a : array, shape (3,)
+        ``(1, -tr(M), det(M))``, the recurrence's denominator for :func:`scipy.signal.lfilter`.
+    """
+    A = _system_matrix(alpha_z, beta_z, tau)
+    eye, zero = np.eye(2), np.zeros((2, 2))
+    M = _rk4_step(A, dt, eye, zero, zero, zero)
+    Nt = np.stack([_rk4_step(A, dt, zero, *stage)[:, 1] / tau for stage in
+                   ((eye, zero, zero), (zero, eye, zero), (zero, zero, eye))], axis=1)
+    tr = np.trace(M)
+    # u_k = Nt @ f(t_k + (0, 1, 2) dt/2) enters as u_{k+1} + (M - tr(M) I) u_k
+    taps = np.zeros((2, 5))
+    taps[:, 2:] += Nt
+    taps[:, :3] += (M - tr * eye) @ Nt
+    return M, Nt, taps, np.array([1.0, -tr, np.linalg.det(M)])
+
+
 def integrate(alpha_z, beta_z, tau, dt, x0, forcing_half_steps):
     """RK4 roll-out of the transformation system for several independent columns at once.
 
@@ -119,34 +149,24 @@ def integrate(alpha_z, beta_z, tau, dt, x0, forcing_half_steps):
     x : array, shape (n_steps + 1, 2, m)
         ``[e, z]`` at ``t = k dt``.
     """
-    A = _system_matrix(alpha_z, beta_z, tau)
-    eye, zero = np.eye(2), np.zeros((2, 2))
-    M = _rk4_step(A, dt, eye, zero, zero, zero)
-    # input column of each RK4 stage: b = [0, f / tau]
-    N = [_rk4_step(A, dt, zero, *stage)[:, 1] / tau for stage in
-         ((eye, zero, zero), (zero, eye, zero), (zero, zero, eye))]
+    M, Nt, taps, a = _rk4_recurrence(alpha_z, beta_z, tau, dt)
     F = np.asarray(forcing_half_steps, dtype=float)
     n_steps = (F.shape[0] - 1) // 2
     x0 = np.asarray(x0, dtype=float)
-    x = np.empty((n_steps + 1,) + x0.shape)
-    x[0] = x0
-    if n_steps == 0:
-        return x
-    # the inputs and the filter work on (column, time) arrays
-    Ft = F.T
-    F0, Fm, F1 = Ft[:, 0:-1:2], Ft[:, 1::2], Ft[:, 2::2]
-    u = [N[0][i] * F0 + N[1][i] * Fm + N[2][i] * F1 for i in range(2)]  # u_k per row of x: (m, n)
-    x[1] = M @ x0 + np.stack([u[0][:, 0], u[1][:, 0]])
-    if n_steps == 1:
-        return x
-    # x_{k+2} - tr(M) x_{k+1} + det(M) x_k = u_{k+1} + (M - tr(M) I) u_k   (Cayley-Hamilton)
-    tr, det = np.trace(M), np.linalg.det(M)
-    C = M - tr * eye
-    v = np.stack([u[i][:, 1:] + C[i, 0] * u[0][:, :-1] + C[i, 1] * u[1][:, :-1] for i in range(2)])
-    a = np.array([1.0, -tr, det])
-    zi = np.stack([tr * x[1] - det * x[0], -det * x[1]], axis=-1)  # (2, m, 2 delays)
-    x[2:] = lfilter([1.0], a, v, axis=-1, zi=zi)[0].transpose(2, 0, 1)
-    return x
+    # the filter works on (row, column, time) arrays, returned as a (time, row, column) view: the
+    # arithmetic on the results then runs along time, through contiguous memory
+    v = np.empty(x0.shape + (n_steps + 1,))
+    v[..., 0] = x0
+    if n_steps >= 1:
+        # inputs that make the filter's first two outputs x_0 and x_1, then
+        # v[i, :, k] = sum_j taps[i, j] f_{2k+j} (k >= 0), from the (column, time) forcing
+        v[..., 1] = M @ x0 + Nt @ F[:3] + a[1] * x0
+        Ft, last = F.T, 2 * n_steps - 3
+        rest = v[..., 2:]
+        np.multiply(taps[:, 0, None, None], Ft[None, :, 0:last:2], out=rest)
+        for j in range(1, 5):
+            rest += taps[:, j, None, None] * Ft[None, :, j:last + j:2]
+    return lfilter([1.0], a, v, axis=-1).transpose(2, 0, 1)
 
 
 def _acceleration(dmp, e, yd, f):
@@ -320,7 +340,7 @@ class DMP:
             _FEATURES[key] = X
         return _FEATURES[key]
 
-    def rollout(self, t_end=None, samples_per_tau=1000, yd0=None):
+    def rollout(self, t_end=None, samples_per_tau=1000, yd0=None, acceleration=True):
         """Integrate the DMP from rest (or ``yd0``) at ``y0`` on ``[0, t_end]``.
 
         Parameters
@@ -331,6 +351,8 @@ class DMP:
             Uniform RK4 steps per ``tau``.
         yd0 : array, shape (d,), optional
             Initial velocity, default zero.
+        acceleration : bool
+            Also compute the acceleration (else ``ydd`` is ``None``).
 
         Returns
         -------
@@ -344,11 +366,9 @@ class DMP:
         F = (self.weights.T @ self._features_half_steps(dt, n_steps).T).T
         z0 = np.zeros(self.n_dims) if yd0 is None else self.tau * np.asarray(yd0, dtype=float)
         x = integrate(self.alpha_z, self.beta_z, self.tau, dt, np.stack([self.y0 - self.goal, z0]), F)
-        return self._kinematics(np.arange(n_steps + 1) * dt, x, F[::2])
-
-    def _kinematics(self, t, x, f):
-        y, yd = x[:, 0] + self.goal, x[:, 1] / self.tau
-        return t, y, yd, self.acceleration(y, yd, f)
+        e, yd = x[:, 0], x[:, 1] / self.tau
+        ydd = _acceleration(self, e, yd, F[::2]) if acceleration else None
+        return np.arange(n_steps + 1) * dt, e + self.goal, yd, ydd
 
     def forcing(self, t):
         """Forcing term ``f(s(t))`` at times ``t`` (n,); shape (n, d)."""
