@@ -187,8 +187,9 @@ def _worst_violation(problem, responses, nominal=None):
     while b_idx < len(h) - 1 and bad[b_idx + 1]:
         b_idx += 1
     e = 1e-6 * problem.scale
-    grad = np.array([(safe.h(y_nom[j] + e * u, R.t[j]) - safe.h(y_nom[j] - e * u, R.t[j]))[0] / (2 * e)
-                     for u in np.eye(dmp.n_dims)])
+    steps = np.concatenate([np.eye(dmp.n_dims), -np.eye(dmp.n_dims)]) * e
+    h_steps = safe.h(y_nom[j] + steps, R.t[j]).reshape(2, -1)
+    grad = (h_steps[0] - h_steps[1]) / (2 * e)
     return y_nom, v_nom, j, (a_idx, b_idx), grad
 
 

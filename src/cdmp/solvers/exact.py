@@ -595,8 +595,10 @@ class _Oracle:
             A = np.matmul(W.reshape(len(k), blocks * d * d, blocks), S)  # (k, (x, j, l), c)
             A = A.reshape(len(k) * blocks, d * d * nb)
             H += (S.reshape(len(k) * blocks, nb).T @ A).reshape(nb, d, d, nb).transpose(1, 0, 2, 3)
-        H = H.reshape(n, n) + 2 * float(lam_f[0]) * np.eye(n)
-        if not floor:
+        H = H.reshape(n, n)
+        curvature = np.linalg.norm(H)  # of the constraints: a bound of their eigenvalues
+        H += 2 * float(lam_f[0]) * np.eye(n)
+        if not floor or curvature <= 2 * float(lam_f[0]) - floor:
             return H
         # a QP needs a convex model: eigenvalues below the floor (the constraints' curvature
         # times large multipliers, far from a solution) are raised to it
