@@ -206,10 +206,17 @@ class Responses:
     def motion(self, y0, goal, weights, rows=slice(None)):
         """Position, velocity and acceleration from rest at ``y0`` (d,) towards ``goal`` (d,) with
         ``weights`` (n_basis, d), on the grid ``t`` (or its ``rows``); each of shape (n, d)."""
-        e0 = np.asarray(y0) - np.asarray(goal)
-        return (goal + self.P[rows, :1] * e0 + self.Phi[rows] @ weights,
-                self.dP[rows, :1] * e0 + self.dPhi[rows] @ weights,
-                self.ddP[rows, :1] * e0 + self.ddPhi[rows] @ weights)
+        e0 = np.asarray(y0, dtype=float) - np.asarray(goal, dtype=float)
+
+        def response(P, Phi, offset):
+            # computed as (d, n) and returned as an (n, d) view, so the sums run along time
+            out = weights.T @ Phi[rows].T
+            out += e0[:, None] * P[rows, 0]
+            out += offset
+            return out.T
+
+        return (response(self.P, self.Phi, np.asarray(goal, dtype=float)[:, None]),
+                response(self.dP, self.dPhi, 0.0), response(self.ddP, self.ddPhi, 0.0))
 
 
 @dataclass(frozen=True)

@@ -209,7 +209,11 @@ class Planner:
         of the untightened constraints (negative = violated), and ``h``; shapes (n,)."""
         R, rows = self.R, slice(None, None, stride)
         y_nom, v_nom, a_nom = (m[rows] for m in nominal)
-        dy = R.Phi[rows] @ Z
+
+        def change(S):  # S[rows] @ Z, computed as (d, n) like the nominal motion
+            return (Z.T @ S[rows].T).T
+
+        dy = change(R.Phi)
         h = pr.safe_set.h(y_nom - dy, R.t[rows])
         m = (h - 0.5 * pr.tighten) / pr.scale
         m[0] = np.inf  # h at the fixed start is not the solver's to change (see the coarse grid)
@@ -219,7 +223,7 @@ class Planner:
                               (pr.limits.max_acceleration, a_nom, R.ddPhi)):
             if bound is None:
                 continue
-            vec = vec - S[rows] @ Z
+            vec = vec - change(S)
             if bound.size == 1:
                 m = np.minimum(m, (bound[0] - np.linalg.norm(vec, axis=1)) / bound[0])
             else:
