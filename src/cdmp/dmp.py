@@ -161,11 +161,10 @@ def integrate(alpha_z, beta_z, tau, dt, x0, forcing_half_steps):
         # inputs that make the filter's first two outputs x_0 and x_1, then
         # v[i, :, k] = sum_j taps[i, j] f_{2k+j} (k >= 0), from the (column, time) forcing
         v[..., 1] = M @ x0 + Nt @ F[:3] + a[1] * x0
+    if n_steps >= 2:
         Ft, last = F.T, 2 * n_steps - 3
-        rest = v[..., 2:]
-        np.multiply(taps[:, 0, None, None], Ft[None, :, 0:last:2], out=rest)
-        for j in range(1, 5):
-            rest += taps[:, j, None, None] * Ft[None, :, j:last + j:2]
+        windows = np.stack([Ft[:, j:last + j:2] for j in range(5)])  # (5, m, n_steps - 1)
+        v[..., 2:] = (taps @ windows.reshape(5, -1)).reshape(2, x0.shape[1], n_steps - 1)
     return lfilter([1.0], a, v, axis=-1).transpose(2, 0, 1)
 
 
