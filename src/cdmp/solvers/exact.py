@@ -576,8 +576,9 @@ class _Oracle:
         for (c, J), S in zip(self._evaluate(z), self._S):
             m, blocks, nb = S.shape
             values.append(c.T.ravel())
-            J = J.reshape(c.shape[0], self.d, blocks, m, order="F")  # dc_i/du_(x, j) at point k
-            rows.append(np.einsum("ijxk,kxb->kijb", J, S).reshape(-1, self.d * nb))
+            # dc_i/du_(x, j) at point k, as (k, (i, j), x), times S[k, x, b]: rows (k, i), columns (j, b)
+            J = J.reshape(c.shape[0], self.d, blocks, m, order="F").transpose(3, 0, 1, 2)
+            rows.append(np.matmul(J.reshape(m, -1, blocks), S).reshape(-1, self.d * nb))
         return np.concatenate(values), np.vstack(rows).ravel(order="F")
 
     def hessian(self, z, lam_f, lam_g, floor=HESSIAN_FLOOR):
