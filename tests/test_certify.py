@@ -10,7 +10,8 @@ from hypothesis.extra.numpy import arrays
 from scipy.integrate import solve_ivp
 
 from cdmp import DMP, Box, Moving, SafeSet, Sphere, certify
-from cdmp.dmp import forcing_features, phase
+from cdmp.certify import _lyapunov
+from cdmp.dmp import _system_matrix, forcing_features, phase
 from conftest import min_jerk_demo
 
 FAR_AWAY = SafeSet(avoid=[Sphere([5.0, 5.0], 0.1)])
@@ -155,6 +156,16 @@ def test_tail_radius_contains_the_motion_after_t_end():
     after = np.linalg.norm(y[t >= cert.t_end] - slow_phase.goal, axis=1)
     assert after.max() <= cert.tail_radius
     assert after.max() > 1e-4  # s(3 tau) = exp(-3): the forcing still moves the motion after t_end
+
+
+@pytest.mark.parametrize("alpha_z, beta_z, tau", [(25.0, 6.25, 1.0), (25.0, 6.25, 0.3), (10.0, 1.0, 2.0),
+                                                  (50.0, 30.0, 1.5)])
+def test_lyapunov_matrix_solves_its_equation_and_is_positive_definite(alpha_z, beta_z, tau):
+    P, lam_min, lam_max, norm_A = _lyapunov(alpha_z, beta_z, tau)
+    A = _system_matrix(alpha_z, beta_z, tau)
+    assert np.allclose(A.T @ P + P @ A, -np.eye(2), atol=1e-12 * np.abs(P).max())
+    assert np.allclose(P, P.T) and 0 < lam_min <= lam_max
+    assert np.isclose(norm_A, np.linalg.svd(A, compute_uv=False)[0])
 
 
 def _sphere_beyond_goal(dmp, clearance, radius=0.05):

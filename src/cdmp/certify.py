@@ -26,8 +26,6 @@ from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
-
 from .dmp import _system_matrix, phase
 
 
@@ -76,11 +74,15 @@ class Certificate:
 
 @lru_cache(maxsize=64)
 def _lyapunov(alpha_z, beta_z, tau):
-    """``P`` of the module docstring (item 3) and its extreme eigenvalues, per DMP gains."""
+    """``P`` of the module docstring (item 3), its extreme eigenvalues and ``||A_s||_2``, per DMP
+    gains. ``A^T P + P A = -I`` is solved as the 4 x 4 linear system of its entries (row-major
+    ``vec(A^T P + P A) = (A^T kron I + I kron A^T) vec(P)``)."""
     A = _system_matrix(alpha_z, beta_z, tau)
-    P = solve_continuous_lyapunov(A.T, -np.eye(2))
+    eye = np.eye(2)
+    P = np.linalg.solve(np.kron(A.T, eye) + np.kron(eye, A.T), -eye.ravel()).reshape(2, 2)
+    P = 0.5 * (P + P.T)
     lam = np.linalg.eigvalsh(P)
-    return P, lam[0], lam[-1]
+    return P, lam[0], lam[-1], np.linalg.norm(A, 2)
 
 
 def state_bound(dmp, x, t):
@@ -91,7 +93,7 @@ def state_bound(dmp, x, t):
     decay of ``W``, and ``W(T) + beta F_T / alpha_s`` from integrating ``beta |f| / tau`` with
     ``|f(t)| <= F_T exp(-alpha_s (t - T) / tau)``.
     """
-    P, lam_min, lam_max = _lyapunov(dmp.alpha_z, dmp.beta_z, dmp.tau)
+    P, lam_min, lam_max, _ = _lyapunov(dmp.alpha_z, dmp.beta_z, dmp.tau)
     mu, beta = 1.0 / (2 * lam_max), np.sqrt(P[1, 1])
     W = np.sqrt(np.einsum("id,ij,jd->", x, P, x))
     f_max = float(phase(t, dmp.alpha_s, dmp.tau)) * np.linalg.norm(dmp.weights, axis=1).max()
@@ -106,11 +108,11 @@ def local_acceleration_bound(dmp, y, yd, t, dt, err):
     ``F_j = s(t_j - dt/2) max_i |w_i|`` bounds ``|f|`` (``f`` is ``s`` times a convex combination of
     the weight rows); then ``tau^2 |d2y/dt2| <= (alpha_z beta_z + alpha_z) |x| + F_j``.
     """
-    A = _system_matrix(dmp.alpha_z, dmp.beta_z, dmp.tau)
+    norm_A = _lyapunov(dmp.alpha_z, dmp.beta_z, dmp.tau)[3]
     F = phase(t - dt / 2, dmp.alpha_s, dmp.tau) * np.linalg.norm(dmp.weights, axis=1).max()
     e = y - dmp.goal
     x = np.sqrt(np.einsum("ij,ij->i", e, e) + dmp.tau**2 * np.einsum("ij,ij->i", yd, yd))
-    x = (x + err + F * dt / (2 * dmp.tau)) * np.exp(np.linalg.norm(A, 2) * dt / 2)
+    x = (x + err + F * dt / (2 * dmp.tau)) * np.exp(norm_A * dt / 2)
     return ((dmp.alpha_z * dmp.beta_z + dmp.alpha_z) * x + F) / dmp.tau**2
 
 

@@ -416,7 +416,7 @@ class DMP:
         x0 = np.zeros((2, m))
         x0[0, 0] = 1.0
         x0[1, 1] = 1.0
-        F = np.concatenate([np.zeros((X.shape[0], 2)), X], axis=1)
+        F = np.concatenate([np.zeros((2, X.shape[0])), X.T]).T  # (column, time) memory, as integrate() reads it
         x = integrate(self.alpha_z, self.beta_z, self.tau, dt, x0, F)
         e, z = x[:, 0], x[:, 1]
         vel = z / self.tau
