@@ -382,7 +382,8 @@ class Planner:
         safe_set : SafeSet, optional
             A safe set with the same structure (same shapes, other positions or sizes).
         warm : bool
-            Start from the previous solution, its constraint points and multipliers.
+            Start from the previous solution, its constraint points and multipliers (after the
+            nominal motion if that is the better start, see :meth:`_nominal_first`).
 
         Returns
         -------
