@@ -204,17 +204,17 @@ class Planner:
         self._n_c = self._point.size1_out(0)
 
     # ------------------------------------------------------------------ numerics
-    def _margins(self, pr, nominal, Z, stride=1):
-        """Dense check: for each grid time (or every ``stride``-th), the smallest relative margin
-        of the untightened constraints (negative = violated), and ``h``; shapes (n,)."""
-        R, rows = self.R, slice(None, None, stride)
-        y_nom, v_nom, a_nom = (m[rows] for m in nominal)
+    def _margins(self, pr, nominal, Z):
+        """Dense check: for each grid time, the smallest relative margin of the untightened
+        constraints (negative = violated), and ``h``; shapes (n,)."""
+        R = self.R
+        y_nom, v_nom, a_nom = nominal
 
-        def change(S):  # S[rows] @ Z, computed as (d, n) like the nominal motion
-            return (Z.T @ S[rows].T).T
+        def change(S):  # S @ Z, computed as (d, n) like the nominal motion
+            return (Z.T @ S.T).T
 
         dy = change(R.Phi)
-        h = pr.safe_set.h(y_nom - dy, R.t[rows])
+        h = pr.safe_set.h(y_nom - dy, R.t)
         m = (h - 0.5 * pr.tighten) / pr.scale
         m[0] = np.inf  # h at the fixed start is not the solver's to change (see the coarse grid)
         if pr.epsilon is not None:
@@ -397,13 +397,17 @@ class Planner:
             build_s += time.perf_counter() - tb
         t_start = time.perf_counter()
         nominal = self.R.motion(pr.dmp.y0, pr.dmp.goal, pr.dmp.weights)
-        kept, seeds = {}, {}
+        kept, found = {}, {}
 
-        def nominal_violations():  # found once, when a fresh start first needs them
-            if not seeds:
-                seeds["nominal"] = set(self._violated_points(
-                    self._margins(pr, nominal, 0 * pr.dmp.weights)[0], per_run=0))
-            return seeds["nominal"]
+        def nominal_margins():  # found once, when a start first needs them
+            if "margins" not in found:
+                found["margins"] = self._margins(pr, nominal, 0 * pr.dmp.weights)[0]
+            return found["margins"]
+
+        def nominal_violations():
+            if "seeds" not in found:
+                found["seeds"] = set(self._violated_points(nominal_margins(), per_run=0))
+            return found["seeds"]
 
         def attempt(name, Z0):
             start, solver = name.rsplit(" / ", 1)
@@ -430,7 +434,7 @@ class Planner:
             if warm and self._warm is not None:
                 kept["previous"] = self._warm
                 previous = [("previous", self._warm[0])]
-                if self._nominal_first(pr, nominal, self._warm[0]):
+                if self._nominal_first(pr, nominal, nominal_margins().min(), self._warm[0]):
                     previous, start = start + previous, []
 
             def fresh():  # decided only once the starts before have failed
@@ -446,18 +450,17 @@ class Planner:
 
         return first_certified(starts(), attempt, t_start)
 
-    def _nominal_first(self, pr, nominal, Z_previous):
+    def _nominal_first(self, pr, nominal, m_nominal, Z_previous):
         """Whether a re-plan should start from the nominal motion rather than the previous
         solution: if the nominal motion already meets every constraint (``zeta = 0`` is then the
         least perturbation there is), or if it is less violated than the previous solution and no
         obstacle blocks it. After a goal shift that moves the path off an obstacle, the previous
         solution led the SQP, in 7 iterations, to a perturbation 45 times larger than the one it
-        found from the nominal motion in 2 (``fidelity.yaml``, goal 5 cm higher). Only an order
-        is decided, so every fourth time of the dense grid is checked."""
-        m_nominal = self._margins(pr, nominal, 0 * Z_previous, stride=4)[0].min()
+        found from the nominal motion in 2 (``fidelity.yaml``, goal 5 cm higher). ``m_nominal``
+        is the nominal motion's smallest margin in the dense check."""
         if m_nominal >= 0:
             return True
-        return (self._margins(pr, nominal, Z_previous, stride=4)[0].min() < m_nominal
+        return (self._margins(pr, nominal, Z_previous)[0].min() < m_nominal
                 and not path_is_blocked(pr, self.R, nominal))
 
     def _task(self, goal, start, safe_set):
