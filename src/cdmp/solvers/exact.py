@@ -64,6 +64,9 @@ TOL_DU = 1e-5
 iteration to 1e-6 absolute only refined zeta in its fifth digit)."""
 HESSIAN_FLOOR = 0.1
 """Smallest eigenvalue of the Hessian model passed to the QP (the objective's own is 2)."""
+KEPT_NLPS = 8
+"""NLPs (one per capacity) a planner keeps. Each solve uses the one sized for its points: after a
+start that needed 87 points, IPOPT took 40 ms per iteration for 33 points in 112 slots, 7 ms in 48."""
 MAX_POINTS = 20000
 """Largest accepted initial grid (10000 points take about 0.7 s)."""
 NLP_SOLVERS = {
@@ -150,6 +153,8 @@ class Planner:
         self._point = self._point_function()
         self._nlp_capacity = 0
         self._nlp = None
+        self._built = {}
+        self._n_c = self._point.size1_out(0)
         self._warm = None
         self.build_s = time.perf_counter() - t0
 
@@ -189,19 +194,22 @@ class Planner:
         return ca.Function("target", [y, q], [1 - ca.sumsqr(y - q[:d]) / q[d] ** 2])
 
     def _build(self, capacity):
-        """The NLP with room for ``capacity`` constraint points (unused slots get infinite
-        bounds). Its functions are :class:`_Oracle` callbacks, so building takes no symbolic
-        differentiation and the point data change without a rebuild."""
-        pr, dmp = self.problem, self.problem.dmp
-        n_targets = len(_targets(pr))
-        self._g = _Oracle(self._point, self._target_function(dmp.n_dims), dmp.n_basis,
-                          dmp.n_dims, capacity, n_targets)
-        z = ca.MX.sym("z", dmp.n_basis * dmp.n_dims)
-        self._nlp = {"x": z, "f": ca.sumsqr(z), "g": self._g.g(z)}
-        self._solvers = {}
+        """Switch to the NLP with room for ``capacity`` constraint points (unused slots get
+        infinite bounds), built on first use and kept (the :data:`KEPT_NLPS` last used). Its
+        functions are :class:`_Oracle` callbacks, so building takes no symbolic differentiation
+        and the point data change without a rebuild."""
+        if capacity not in self._built:
+            if len(self._built) >= KEPT_NLPS:
+                self._built.pop(next(iter(self._built)))
+            pr, dmp = self.problem, self.problem.dmp
+            g = _Oracle(self._point, self._target_function(dmp.n_dims), dmp.n_basis, dmp.n_dims,
+                        capacity, len(_targets(pr)))
+            z = ca.MX.sym("z", dmp.n_basis * dmp.n_dims)
+            self._built[capacity] = (g, {"x": z, "f": ca.sumsqr(z), "g": g.g(z)}, {})
+        self._built[capacity] = self._built.pop(capacity)  # the most recently used last
+        self._g, self._nlp, self._solvers = self._built[capacity]
         self._solver(self.nlp_solvers[0], warm=False)
         self._nlp_capacity = capacity
-        self._n_c = self._point.size1_out(0)
 
     # ------------------------------------------------------------------ numerics
     def _margins(self, pr, nominal, Z):
@@ -272,9 +280,8 @@ class Planner:
         return self._solvers[key]
 
     def _solve_nlp(self, pr, nominal, active, Z0, lam0, gamma, name):
-        if len(active) > self._nlp_capacity:
+        if _capacity(len(active)) != self._nlp_capacity:
             self._build(_capacity(len(active)))
-            lam0 = None
         idx = np.array(sorted(active))
         pad = np.concatenate([idx, np.full(self._nlp_capacity - len(idx), idx[0])])
         R = self.R
