@@ -248,6 +248,23 @@ def test_replanning_starts_from_the_nominal_motion_when_it_is_the_better_start()
     assert planner.solve(safe_set=far).solver["cost"] == 0.0
 
 
+def test_each_solve_uses_the_nlp_sized_for_its_points_and_keeps_the_others(line3d):
+    # IPOPT keeps unused slots in its KKT system: a plan on 33 points in 112 slots took 40 ms per
+    # iteration, 7 ms in 48, so a planner must not keep solving in the largest NLP it has built
+    near = SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])
+    far = SafeSet(avoid=[Sphere([0.5, 2.0, 0.04], 0.1)])
+    limits = Limits(max_speed=[1.6, 0.5, 0.5], max_acceleration=12.0)
+    planner = Planner(Problem(line3d, near, limits=limits))
+    first = planner.solve()  # the exchange loop adds points where the limits bind
+    assert first.certified and first.solver["n_points"] > 2 * len(planner.coarse)
+    large, oracle = planner._nlp_capacity, planner._g
+    again = planner.solve(safe_set=far, warm=False)  # the coarse grid is enough
+    assert again.certified and planner._nlp_capacity < large
+    assert planner._nlp_capacity >= again.solver["n_points"]
+    planner.solve(safe_set=near, warm=False)
+    assert planner._nlp_capacity == large and planner._g is oracle  # kept, not rebuilt
+
+
 def test_start_inside_an_obstacle_is_rejected(line3d):
     with pytest.raises(ValueError, match="start"):
         Problem(line3d, SafeSet(avoid=[Sphere([0, 0, 0], 0.05)]))

@@ -280,8 +280,11 @@ class Planner:
         return self._solvers[key]
 
     def _solve_nlp(self, pr, nominal, active, Z0, lam0, gamma, name):
-        if _capacity(len(active)) != self._nlp_capacity:
-            self._build(_capacity(len(active)))
+        # the smallest NLP built so far with room, unless it has more spare slots than a new one
+        fits = [c for c in self._built if len(active) <= c <= _capacity(len(active))]
+        capacity = min(fits) if fits else _capacity(len(active))
+        if capacity != self._nlp_capacity:
+            self._build(capacity)
         idx = np.array(sorted(active))
         pad = np.concatenate([idx, np.full(self._nlp_capacity - len(idx), idx[0])])
         R = self.R
