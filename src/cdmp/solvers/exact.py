@@ -65,8 +65,9 @@ iteration to 1e-6 absolute only refined zeta in its fifth digit)."""
 HESSIAN_FLOOR = 0.1
 """Smallest eigenvalue of the Hessian model passed to the QP (the objective's own is 2)."""
 KEPT_NLPS = 8
-"""NLPs (one per capacity) a planner keeps. Each solve uses the one sized for its points: after a
-start that needed 87 points, IPOPT took 40 ms per iteration for 33 points in 112 slots, 7 ms in 48."""
+"""NLPs (one per capacity, :func:`_capacity`) a planner keeps. Each solve uses the one sized for
+its points: after a start that needed 87 points, IPOPT took 40 ms per iteration for 33 points in
+112 slots, 7 ms in 48."""
 MAX_POINTS = 20000
 """Largest accepted initial grid (10000 points take about 0.7 s)."""
 NLP_SOLVERS = {
@@ -280,11 +281,8 @@ class Planner:
         return self._solvers[key]
 
     def _solve_nlp(self, pr, nominal, active, Z0, lam0, gamma, name):
-        # the smallest NLP built so far with room, unless it has more spare slots than a new one
-        fits = [c for c in self._built if len(active) <= c <= _capacity(len(active))]
-        capacity = min(fits) if fits else _capacity(len(active))
-        if capacity != self._nlp_capacity:
-            self._build(capacity)
+        if _capacity(len(active)) != self._nlp_capacity:
+            self._build(_capacity(len(active)))
         idx = np.array(sorted(active))
         pad = np.concatenate([idx, np.full(self._nlp_capacity - len(idx), idx[0])])
         R = self.R
@@ -698,10 +696,11 @@ class _Callback(ca.Callback):
 
 
 def _capacity(n_points):
-    """Slots for ``n_points`` and 16 to 31 more: unused slots cost every evaluation (IPOPT keeps
-    their rows in its KKT system: 12-16 ms per iteration with 128 slots for 40 points, 3 ms with
-    48 for 31), and a larger NLP costs a rebuild of about 3 ms."""
-    return 16 * (int(np.ceil(n_points / 16)) + 1)
+    """Slots for ``n_points``, rounded up to a multiple of 8: unused slots cost every evaluation
+    and every QP (a re-plan on 31 points took 4.1 ms in 48 slots, 3.8 ms in 32), and IPOPT keeps
+    their rows in its KKT system (12-16 ms per iteration with 128 slots for 40 points, 3 ms with
+    48 for 31). A new size costs a build of about 3 ms, once: the planner keeps its NLPs."""
+    return 8 * int(np.ceil(n_points / 8))
 
 
 def _zeta_unit(problem):
