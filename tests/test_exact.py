@@ -265,6 +265,21 @@ def test_each_solve_uses_the_nlp_sized_for_its_points_and_keeps_the_others(line3
     assert planner._nlp_capacity == large and planner._g is oracle  # kept, not rebuilt
 
 
+def test_a_demonstration_that_holds_still_dodges_a_ball_sweeping_through_it():
+    # start = goal: the motion's own size is zero, so the ball's radius is the length unit (the
+    # goal tolerance, the tightening and the solver's units); with 1e-9 nothing could move
+    T = np.linspace(0.0, 1.0, 200)
+    hold = DMP().fit(T, np.tile([0.3, 0.0, 0.2], (200, 1)))
+    ball = Sphere([0.3, 1.0, 0.2], 0.05)
+    safe = SafeSet(avoid=[Moving(ball, [0.0, -1.0, 0.0])])  # through the start at t = 1 s
+    problem = Problem(hold, safe)
+    assert problem.scale == 0.05 and problem.goal_tolerance == pytest.approx(5e-5)
+    r = solve(problem, method="exact")
+    assert r.certified
+    assert independent_min_h(r, safe) >= 0
+    assert np.linalg.norm(r.trajectory["y"][-1] - hold.goal) <= problem.goal_tolerance
+
+
 def test_start_inside_an_obstacle_is_rejected(line3d):
     with pytest.raises(ValueError, match="start"):
         Problem(line3d, SafeSet(avoid=[Sphere([0, 0, 0], 0.05)]))

@@ -53,6 +53,10 @@ class Limits:
 REQUIREMENT_TOLERANCE = 1e-3
 """Relative slack with which :meth:`Problem.violations` accepts a bound (solvers impose 0.5 %
 tighter)."""
+MOTIONLESS = 1e-6
+"""A nominal motion smaller than this times the smallest bounded obstacle counts as not moving
+(start = goal): its own size, 1e-9 at most, would make the goal tolerance, the tightening and the
+solvers' units meaningless."""
 
 
 @dataclass
@@ -79,7 +83,9 @@ class Problem:
         the start's and the goal's ``h``.
     goal_tolerance : float or None
         Default ``1e-3 * scale``. ``scale`` is the size of the nominal motion (the diagonal of its
-        bounding box, at least ``|g - y0|``).
+        bounding box, at least ``|g - y0|``); for a motion that does not move (smaller than
+        :data:`MOTIONLESS` times the smallest bounded obstacle), the radius of that obstacle's
+        bounding ball: the motion has to move about that far to let it pass.
     """
 
     dmp: DMP
@@ -106,8 +112,12 @@ class Problem:
         if not self.t_end >= 3.0 * self.dmp.tau:
             raise ValueError(f"t_end must be >= 3 tau = {3 * self.dmp.tau:.4g}, got {self.t_end!r}")
         _, y, yd, _ = self.dmp.rollout(self.t_end, 200)
-        self.scale = float(max(np.linalg.norm(np.ptp(y, axis=0)),
-                               np.linalg.norm(self.dmp.goal - self.dmp.y0), 1e-9))
+        size = max(np.linalg.norm(np.ptp(y, axis=0)), np.linalg.norm(self.dmp.goal - self.dmp.y0))
+        balls = [s.bounding_sphere() for s in self.safe_set.avoid]
+        radii = [ball[1] for ball in balls if ball is not None]
+        if radii and size < MOTIONLESS * min(radii):
+            size = min(radii)
+        self.scale = float(max(size, 1e-9))
         self.goal_tolerance = 1e-3 * self.scale if self.goal_tolerance is None else float(self.goal_tolerance)
         for i, v in enumerate(self.via_points):
             if not 0 <= v.t <= self.t_end or v.tolerance <= 0 or np.shape(v.point) != (d,):

@@ -366,6 +366,10 @@ class Moving(Shape):
         v = [p[n + i] for i in range(self.dim)]
         return self.shape.sdf(ns, [xi - vi * t for xi, vi in zip(x, v)], p[:n])
 
+    def bounding_sphere(self):
+        """The moving shape's ball at ``t = 0``."""
+        return self.shape.bounding_sphere()
+
     def min_distance_after(self, x, t0):
         """Lower bound of ``inf_{t >= t0} sdf(x, t)`` for a point ``x`` of shape (dim,)."""
         c, rho = self.shape.bounding_sphere()
