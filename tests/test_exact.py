@@ -99,13 +99,9 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     planner = Planner(Problem(line3d, safe, epsilon=0.1, limits=limits, via_points=vias))
     planner._build(64)
     pr, R = planner.problem, planner.R
-    nominal = R.motion(line3d.y0, line3d.goal, line3d.weights)
     idx = planner.coarse
-    pad = np.concatenate([idx, np.full(64 - len(idx), idx[0])])
+    planner._set_points(pr, R.motion(line3d.y0, line3d.goal, line3d.weights), idx, pr.gamma)
     oracle = planner._g
-    oracle.set_data(t=R.t[pad], nominal=[m[pad] for m in nominal],
-                    sens=[S[pad] for S in (R.Phi, R.dPhi, R.ddPhi)], gamma=pr.gamma,
-                    p=safe.params(), targets=planner._via_data(pr), n_points=len(idx))
     rng = np.random.default_rng(0)
     n = line3d.weights.size
     z = 5 * rng.normal(size=n)

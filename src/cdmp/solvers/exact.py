@@ -280,15 +280,20 @@ class Planner:
             self._solvers[key] = ca.nlpsol(f"cdmp_{name}", plugin, self._nlp, options)
         return self._solvers[key]
 
-    def _solve_nlp(self, pr, nominal, active, Z0, lam0, gamma, name):
-        if _capacity(len(active)) != self._nlp_capacity:
-            self._build(_capacity(len(active)))
-        idx = np.array(sorted(active))
+    def _set_points(self, pr, nominal, idx, gamma):
+        """Give the current NLP the data of the constraint points ``idx`` (grid indices), its
+        unused slots padded with the first of them."""
         pad = np.concatenate([idx, np.full(self._nlp_capacity - len(idx), idx[0])])
         R = self.R
         self._g.set_data(t=R.t[pad], nominal=[m[pad] for m in nominal],
                          sens=[S[pad] for S in (R.Phi, R.dPhi, R.ddPhi)], gamma=gamma,
                          p=pr.safe_set.params(), targets=self._via_data(pr), n_points=len(idx))
+
+    def _solve_nlp(self, pr, nominal, active, Z0, lam0, gamma, name):
+        if _capacity(len(active)) != self._nlp_capacity:
+            self._build(_capacity(len(active)))
+        idx = np.array(sorted(active))
+        self._set_points(pr, nominal, idx, gamma)
         lbg = np.zeros((self._nlp_capacity, self._n_c))
         lbg[len(idx):] = -np.inf
         lbg = np.concatenate([lbg.ravel(), np.zeros(self._g.n_g - lbg.size)])
@@ -417,6 +422,11 @@ class Planner:
                 found["seeds"] = set(self._violated_points(nominal_margins(), per_run=0))
             return found["seeds"]
 
+        def blocked():
+            if "blocked" not in found:
+                found["blocked"] = path_is_blocked(pr, self.R, nominal)
+            return found["blocked"]
+
         def attempt(name, Z0):
             start, solver = name.rsplit(" / ", 1)
             # the previous solution's points already cover its task
@@ -442,12 +452,11 @@ class Planner:
             if warm and self._warm is not None:
                 kept["previous"] = self._warm
                 previous = [("previous", self._warm[0])]
-                if self._nominal_first(pr, nominal, nominal_margins().min(), self._warm[0]):
+                if self._nominal_first(pr, nominal, nominal_margins().min(), self._warm[0], blocked):
                     previous, start = start + previous, []
 
             def fresh():  # decided only once the starts before have failed
-                blocked = path_is_blocked(pr, self.R, nominal)
-                yield from itertools.chain(*((detours(), start) if blocked else (start, detours())))
+                yield from itertools.chain(*((detours(), start) if blocked() else (start, detours())))
 
             ordered = itertools.chain(previous, fresh())
             first, rest = self.nlp_solvers[0], self.nlp_solvers[1:]
@@ -458,18 +467,18 @@ class Planner:
 
         return first_certified(starts(), attempt, t_start)
 
-    def _nominal_first(self, pr, nominal, m_nominal, Z_previous):
+    def _nominal_first(self, pr, nominal, m_nominal, Z_previous, blocked):
         """Whether a re-plan should start from the nominal motion rather than the previous
         solution: if the nominal motion already meets every constraint (``zeta = 0`` is then the
         least perturbation there is), or if it is less violated than the previous solution and no
         obstacle blocks it. After a goal shift that moves the path off an obstacle, the previous
         solution led the SQP, in 7 iterations, to a perturbation 45 times larger than the one it
         found from the nominal motion in 2 (``fidelity.yaml``, goal 5 cm higher). ``m_nominal``
-        is the nominal motion's smallest margin in the dense check."""
+        is the nominal motion's smallest margin in the dense check; ``blocked()`` says whether an
+        obstacle blocks its path (asked only if needed)."""
         if m_nominal >= 0:
             return True
-        return (self._margins(pr, nominal, Z_previous)[0].min() < m_nominal
-                and not path_is_blocked(pr, self.R, nominal))
+        return self._margins(pr, nominal, Z_previous)[0].min() < m_nominal and not blocked()
 
     def _task(self, goal, start, safe_set):
         pr = self.problem
