@@ -15,6 +15,7 @@ ROBOT_EXPERIMENTS = {
     "gen3_chess_knight": "world",
     "panda_joint_limit": "joint limit",
     "panda_self_collision": "self",
+    "panda_block_stacking": "world",
 }
 
 
@@ -48,6 +49,23 @@ def test_a_robot_experiment_is_certified_and_its_motion_clears_the_real_meshes(n
     report = check_motion(scenario.robot, t, q, scenario.problem.safe_set.world.avoid)
     assert report["min_distance"] >= 0 and report["joint_limit_violation"] == 0, report
     assert result.mujoco_check["ok"] and result.mujoco_check["executed"]["min_distance"] >= 0
+
+
+def test_the_block_stacking_goal_holds_the_hand_over_the_taller_stack_and_its_nominal_hits_the_new_block(mujoco):
+    from cdmp.experiments.make_joint_demonstrations import STACKING
+    from cdmp.robots.mujoco_check import check_motion
+    from cdmp.shapes import NUMPY
+
+    scenario = load_scenario(EXPERIMENTS / "panda_block_stacking.yaml")
+    problem, robot = scenario.problem, scenario.robot
+    table, stack, new_block = problem.safe_set.world.avoid
+    hand = robot.tool_point(NUMPY, problem.dmp.goal[None])[0]
+    np.testing.assert_allclose(hand, STACKING["new_place"], atol=1e-3)
+    assert hand[2] - (stack.center[2] + stack.half_extents[2]) == pytest.approx(0.05, abs=1e-3)
+    t, q = problem.dmp.rollout(problem.t_end, 200)[:2]
+    report = check_motion(robot, t, q, [new_block])
+    assert report["min_distance"] < -0.02 and "finger" in " ".join(report["where"]["geoms"])
+    assert check_motion(robot, t, q, [table, stack])["min_distance"] > 0  # only the new block is in the way
 
 
 def test_the_panda_drawing_is_certified_only_with_the_pen_on_the_board_and_the_arm_clear(mujoco):

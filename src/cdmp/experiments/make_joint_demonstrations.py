@@ -8,10 +8,13 @@ spline through the poses at knots spaced by their joint distance, with zero slop
 and its parameter follows the rest-to-rest minimum-jerk profile of time, so the record starts and
 ends at rest. No tremor is added: the experiments are about the arm's clearance, not the fit.
 
-The drawing is the exception: a pen kept on a board is a tool-point path, so its joint path comes
-from an inverse kinematics (:func:`drawing`): SciPy's bounded least squares on the tool point of
-the Panda's own FK, started at the previous sample's solution and pulled weakly (1e-2) towards
-the ready pose, so the joint path is as smooth as the pen's.
+The drawing and the block stacking are the exceptions: a pen kept on a board and a gripper over a
+stack are set by tool points, so their joint poses come from an inverse kinematics (:func:`ik`):
+SciPy's bounded least squares on the tool point of the Panda's own FK, started at the previous
+solution and pulled weakly (1e-2) towards the ready pose, so that the hand keeps pointing down
+and the drawing's joint path is as smooth as the pen's. The stacking's path then goes through its
+three poses like the others (:func:`block_stacking`), and its new goal, over the taller stack, is
+printed for the scenario file.
 
 Run ``python src/cdmp/experiments/make_joint_demonstrations.py`` to regenerate the files next to
 this script.
@@ -104,15 +107,24 @@ def rounded_rectangle(u, center, half, corner_radius):
 def drawing(duration=4.0, rate=100.0):
     """The Panda drawing the board's rectangle with the pen: ``t`` (n,), ``q`` (n, 7) and the IK's
     largest tool-point error (m)."""
-    from scipy.optimize import least_squares
-
     from cdmp.robots import load_robot
     from cdmp.shapes import NUMPY
 
     arm = load_robot("panda", tool=PEN)
     t = np.linspace(0.0, duration, int(round(duration * rate)) + 1)
     targets = rounded_rectangle(minimum_jerk(t / duration), **BOARD)
-    q, path = PANDA_READY, []
+    path = ik(arm, targets)
+    return t, path, float(np.linalg.norm(arm.tool_point(NUMPY, path) - targets, axis=1).max())
+
+
+def ik(arm, targets, q=PANDA_READY):
+    """Joint poses (n, 7) putting the arm's tool point on each of ``targets`` (n, 3) in turn, each
+    started at the one before (the first at ``q``) and kept 0.1 rad inside the joint limits."""
+    from scipy.optimize import least_squares
+
+    from cdmp.shapes import NUMPY
+
+    path = []
     for target in targets:
         q = least_squares(
             lambda v, y=target: np.r_[arm.tool_point(NUMPY, v[None])[0] - y, 1e-2 * (v - PANDA_READY)],
@@ -122,8 +134,28 @@ def drawing(duration=4.0, rate=100.0):
             ftol=1e-12,
         ).x
         path.append(q)
-    path = np.array(path)
-    return t, path, float(np.linalg.norm(arm.tool_point(NUMPY, path) - targets, axis=1).max())
+    return np.array(path)
+
+
+STACKING = {
+    "pick": [0.5, -0.25, 0.26],
+    "over": [0.5, 0.0, 0.36],
+    "place": [0.5, 0.25, 0.35],
+    "new_place": [0.5, 0.25, 0.40],
+}
+"""The Panda's hand (``panda_hand_tcp``, between the fingertips) in the block stacking, base frame
+(m): the block picked from the table (top at 0.2 m), carried over the middle of the table, and
+placed 5 cm above a stack of two 5 cm blocks (top at 0.30 m); in the new scene the stack has
+three (top at 0.35 m), so the new goal is 5 cm higher."""
+
+
+def block_stacking(duration=2.5):
+    """The Panda's taught pick and place: ``t`` (n,), ``q`` (n, 7), and the new goal (7,)."""
+    from cdmp.robots import load_robot
+
+    arm = load_robot("panda")
+    poses = ik(arm, [STACKING[k] for k in ("pick", "over", "place", "new_place")])
+    return *joint_path(poses[:3], duration), poses[3]
 
 
 def minimum_jerk(u):
@@ -161,6 +193,9 @@ def main():
     t, q, error = drawing()
     write("panda_drawing_joints.csv", t, q)
     print(f"drawing: IK tool-point error at most {error * 1e3:.2f} mm")
+    t, q, goal = block_stacking()
+    write("panda_block_stacking_joints.csv", t, q)
+    print(f"block stacking: the goal over the taller stack is {np.round(goal, 4).tolist()}")
 
 
 if __name__ == "__main__":
