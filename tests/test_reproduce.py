@@ -1,7 +1,7 @@
 """Specification of ``cdmp reproduce``: the paper's experiments, their figures, table and report.
 
-One ``cdmp reproduce --quick`` run (module fixture, about 30 s) feeds every test of its outputs;
-the shape metric has tests of its own.
+One ``cdmp reproduce --quick`` run (module fixture, about 45 s: the point experiments and the
+block stacking arm) feeds every test of its outputs; the shape metric has tests of its own.
 """
 
 import itertools
@@ -20,7 +20,9 @@ import pytest
 from PIL import Image
 
 from cdmp.metrics import discrete_frechet
-from cdmp.reproduce import experiments_folder
+from cdmp.reproduce import ROBOT_SCENARIOS, SCENARIOS, experiments_folder, main, selected
+from cdmp.reproduce._report import robot_sections
+from cdmp.reproduce._robots import robots_missing
 from cdmp.scenario import ScenarioError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -58,6 +60,13 @@ def run(tmp_path_factory):
 @pytest.fixture(scope="module")
 def rows(run):
     return json.loads((run[0] / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def robot_rows(run):
+    if robots_missing():
+        pytest.skip(f"the robot experiments need {robots_missing()}")
+    return json.loads((run[0] / "robots.json").read_text())
 
 
 def row(rows, experiment, **match):
@@ -263,6 +272,95 @@ def test_a_non_editable_install_carries_the_experiments(tmp_path):
 def test_a_folder_without_the_experiments_is_refused_naming_it(tmp_path):
     with pytest.raises(ScenarioError, match=re.escape(str(tmp_path))):
         experiments_folder(tmp_path)
+
+
+# ---------------------------------------------------------------------------------- robot arms
+ROBOT_KEYS = {
+    "min_distance",
+    "closest",
+    "joint_limit_violation",
+    "goal_error",
+    "frechet_to_demonstration",
+    "clear",
+    "check_s",
+}
+
+
+def test_quick_run_plans_the_block_stacking_and_replays_each_method_on_the_real_meshes(robot_rows):
+    assert {r["experiment"] for r in robot_rows} == {"panda_block_stacking"}
+    by_role = {r["role"]: r for r in robot_rows}
+    assert set(by_role) == {"nominal", "cbf", "cdmp"} and len(robot_rows) == 3
+    for r in robot_rows:
+        assert ROBOT_KEYS <= set(r), ROBOT_KEYS - set(r)
+        assert r["clear"] == (r["min_distance"] >= 0 and r["joint_limit_violation"] == 0)
+        assert r["deviation"] == r["frechet_to_demonstration"] > 0 and r["check_s"] > 0
+    plain, cdmp = by_role["nominal"], by_role["cdmp"]
+    assert plain["min_distance"] < 0 and "finger" in plain["closest"] and not plain["safe"]
+    assert cdmp["certified"] and cdmp["clear"] and cdmp["executed_min_distance"] >= 0
+    assert cdmp["lower_bound"] <= cdmp["min_h"] and cdmp["tracking_error_max"] < 1e-2
+
+
+def test_the_robot_experiments_are_kept_out_of_the_paper_experiments_summary(rows, robot_rows):
+    assert not {r["experiment"] for r in rows} & set(ROBOT_SCENARIOS)
+
+
+def test_report_has_the_robot_table_with_the_mujoco_numbers_and_the_film_strip(run, robot_rows):
+    text = (run[0] / "report.html").read_text()
+    assert "MuJoCo min distance (m)" in text and "panda_block_stacking film strip" in text
+    for r in robot_rows:
+        assert f"<td>{r['min_distance']:.3g}</td>" in text
+        assert f"closest {r['min_distance']:.3g} m" in text
+    assert (run[0] / "panda_block_stacking_strip.png").is_file()
+
+
+def test_without_the_robots_extra_the_report_says_in_one_line_what_to_install(monkeypatch):
+    monkeypatch.setattr("cdmp.reproduce.robots_missing", lambda: ["mujoco"])
+    points, robots, skipped = selected()
+    assert points == list(SCENARIOS) and robots == []
+    assert "mujoco" in skipped and "pip install 'cdmp[robots]'" in skipped and "\n" not in skipped
+    assert html_text(robot_sections((), {}, {}, skipped)).count(skipped) == 1
+
+
+def html_text(page):
+    return re.sub(r"<[^>]+>", "", page).replace("&#x27;", "'")
+
+
+def test_only_selects_experiments_and_an_unknown_name_is_refused_before_anything_is_written(tmp_path):
+    assert selected(["chess", "gen3_wall_hop"])[:2] == (["chess"], ["gen3_wall_hop"])
+    out = tmp_path / "out"
+    with pytest.raises(ScenarioError, match="--only.*'castle' is not an experiment"):
+        main(out, only=["chess", "castle"])
+    assert not out.exists()
+
+
+def test_cli_only_with_an_unknown_experiment_exits_2_with_one_line(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "cdmp.cli", "reproduce", "--only", "castle", "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "castle" in proc.stderr and not (tmp_path / "o").exists()
+
+
+def test_a_film_strip_falls_back_to_the_sphere_model_where_mujoco_cannot_render(tmp_path, monkeypatch):
+    if robots_missing():
+        pytest.skip(f"the robot experiments need {robots_missing()}")
+    from cdmp.reproduce._figures import film_strips
+    from cdmp.reproduce._runs import Motion, load_scene, run_plain
+
+    def no_gl(*args, **kwargs):
+        raise RuntimeError("no libEGL here")
+
+    monkeypatch.setattr("cdmp.robots.render.film_strip", no_gl)
+    scene = load_scene("panda_block_stacking", experiments_folder() / ROBOT_SCENARIOS["panda_block_stacking"])
+    plain = run_plain(scene)
+    shown = [plain, Motion(plain.trace, {**plain.row, "role": "cdmp"})]
+    reason = film_strips(scene, shown, tmp_path / "strip.png")
+    assert reason == "RuntimeError: no libEGL here"
+    with Image.open(tmp_path / "strip.png") as im:
+        assert im.format == "PNG" and min(im.size) > 300
 
 
 # ---------------------------------------------------------------------------------- the shape metric

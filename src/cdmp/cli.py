@@ -3,7 +3,7 @@
     cdmp solve SCENARIO --out RESULT.json [--method NAME] [--points N] [--time-limit SECONDS]
                [--export-csv FILE [--export-uncertified]] [--debug]
     cdmp demo [--out DIR] [--debug]
-    cdmp reproduce --out DIR [--quick] [--debug]
+    cdmp reproduce --out DIR [--quick] [--only NAME ...] [--debug]
     cdmp sweep SWEEP.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--keep-results] [--debug]
     cdmp --version
 
@@ -139,6 +139,13 @@ def _parser():
         metavar="DIR",
         default=None,
         help="folder of the experiments' scenario files (default: the copy installed with cdmp)",
+    )
+    reproduce.add_argument(
+        "--only",
+        nargs="+",
+        metavar="NAME",
+        help="run only these experiments (e.g. chess panda_block_stacking; default: all, the robot "
+        "ones where the robots extra is installed)",
     )
     reproduce.set_defaults(run=_reproduce)
     _add_sweep(commands)
@@ -330,7 +337,7 @@ def _reproduce(args):
     from .reproduce import main as reproduce  # the experiments load much more than a solve needs
 
     return (
-        reproduce(Path(args.out), args.quick, args.experiments) or 0
+        reproduce(Path(args.out), args.quick, args.experiments, args.only) or 0
     )  # main may return an exit code, or None
 
 

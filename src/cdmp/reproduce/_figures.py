@@ -1,11 +1,12 @@
 """The figures of ``cdmp reproduce``: one per experiment, composed from the drawing functions of
-:mod:`cdmp.plot`."""
+:mod:`cdmp.plot`; a robot experiment has two, its film strip and ``h(t)`` with the joints."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..plot import (
+    COLORS,
     draw_barrier,
     draw_cone_profile,
     draw_family,
@@ -189,3 +190,64 @@ FIGURES = {
     "stack": lambda s, m, p: figure_standard(s, m, p, "pick and place past a new box", view=(25, -70)),
 }
 """Experiment name -> the function that draws its figure from ``(scene, motions, path)``."""
+
+
+# ---------------------------------------------------------------------------------- robot arms
+def _moving(scene, motion):
+    """The samples of a motion up to ``tau``: the frames along it, not its rest at the goal."""
+    keep = motion.trace.t <= scene.problem.dmp.tau
+    return motion.trace.t[keep], motion.trace.y[keep]
+
+
+CAMERA = dict(distance=1.7, azimuth=135.0, elevation=-25.0, lookat=(0.35, 0.0, 0.3))
+"""The film strips' camera: the arm and the table in front of it, seen from the front left."""
+
+
+def film_strips(scene, motions, path):
+    """The arm along the nominal motion (top) and the CDMP's (bottom) among the obstacles, rendered
+    by MuJoCo on the real meshes; where no OpenGL is, the CDMP's sphere model drawn by matplotlib
+    (without the obstacles). Returns ``None``, or why MuJoCo could not render."""
+    import matplotlib.image
+
+    from ..robots.mujoco_check import world_obstacles
+    from ..robots.render import film_strip, sphere_strip
+
+    robot, obstacles = scene.scenario.robot, world_obstacles(scene.problem.safe_set.world)[0]
+    shown = [m for m in motions if m.row["role"] in ("nominal", "cdmp")]
+    try:
+        strips = [film_strip(robot, *_moving(scene, m), obstacles, **CAMERA) for m in shown]
+    except Exception as err:  # noqa: BLE001 -- MuJoCo's GL back ends fail in many ways (no libEGL, no display...)
+        sphere_strip(robot, *_moving(scene, shown[-1]), path)
+        return " ".join(f"{type(err).__name__}: {err}".split())
+    matplotlib.image.imsave(path, np.concatenate(strips, axis=0))
+    return None
+
+
+def figure_robot(scene, motions, path):
+    """``h(t)`` of every method, and each one's joints against their limits."""
+    from matplotlib.figure import Figure
+
+    robot, safe_set = scene.scenario.robot, scene.problem.safe_set
+    fig = Figure(figsize=(4.2 * (1 + len(motions)), 3.8), layout="constrained")
+    ax_h, *ax_q = fig.subplots(1, 1 + len(motions), sharey=False)
+    limited = np.flatnonzero(np.isfinite(robot.lower) & np.isfinite(robot.upper))
+    span = robot.upper[limited] - robot.lower[limited]
+    for m, ax in zip(motions, ax_q):
+        t, q = m.trace.t, m.trace.y
+        ax_h.plot(t, safe_set.h(q, t), **{**m.trace.line(), "label": f"{m.trace.label}: {verdict(m)}"})
+        for k, j in enumerate(limited):
+            ax.plot(t, (q[:, j] - robot.lower[j]) / span[k], color=f"C{k}", lw=1.2, label=robot.joint_names[j])
+        ax.axhspan(1.0, 1.05, color="r", alpha=0.2)
+        ax.axhspan(-0.05, 0.0, color="r", alpha=0.2)
+        ax.set(
+            xlabel="t (s)",
+            ylabel="(q - lower) / (upper - lower)",
+            ylim=(-0.05, 1.05),
+            title=f"joints against their limits:\n{m.trace.label}",
+        )
+        ax.title.set_color(COLORS[m.row["role"]])
+    ax_q[0].legend(fontsize=7, ncol=2)
+    ax_h.axhline(0.0, color="k", lw=0.8)
+    ax_h.set(xlabel="t (s)", ylabel="h (m, sphere model)", title=f"{scene.name}: safe-set value")
+    ax_h.legend(fontsize=7)
+    fig.savefig(path, dpi=100)

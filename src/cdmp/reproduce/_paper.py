@@ -51,3 +51,33 @@ PAPER = {
     "box and places the block.",
 }
 """What the paper claims, per experiment; the report tests each claim on the run's rows."""
+
+ROBOT_SCENARIOS = {
+    "gen3_wall_hop": "gen3_wall_hop.yaml",
+    "gen3_chess_knight": "gen3_chess_knight.yaml",
+    "panda_joint_limit": "panda_joint_limit.yaml",
+    "panda_self_collision": "panda_self_collision.yaml",
+    "panda_drawing": "panda_drawing.yaml",
+    "panda_block_stacking": "panda_block_stacking.yaml",
+}
+"""The robot experiments (issue #10), planned in joint space and replayed on the real meshes in
+MuJoCo; run when the ``robots`` extra is installed. Experiment name -> scenario file."""
+
+ROBOT_QUICK = ("panda_block_stacking",)
+"""The robot experiments of a ``--quick`` run."""
+
+ROBOTS_EXTRA = "pip install 'cdmp[robots]' (and pip install --no-deps robosuite for the Kinova Gen3)"
+"""What to install for the robot experiments."""
+
+ROBOT_TASKS = {
+    "gen3_wall_hop": "Gen3 wall hop: a reach taught across a table, a new 0.2 m wall in the way.",
+    "gen3_chess_knight": "Gen3 chess knight move: a new 0.2 m piece between the squares.",
+    "panda_joint_limit": "Panda reach whose new start and goal swing the nominal elbow past its joint limit.",
+    "panda_self_collision": "Panda reach whose new goal folds the nominal arm into itself.",
+    "panda_drawing": "Panda whiteboard drawing: the pen kept within 1 cm of the board, a new keep-out on "
+    "the stroke.",
+    "panda_block_stacking": "Panda block stacking: a taller stack (a goal 5 cm higher) and a new 0.24 m "
+    "block in the way; the whole arm, hand and fingers included, clear of the table and the blocks.",
+}
+"""What each robot experiment asks; the report tests on the run's rows that the plain joint-space
+DMP leaves the safe set and that the CDMP is certified and clear on the real meshes."""

@@ -13,7 +13,7 @@ import base64
 import html
 import os
 
-from ._paper import FIDELITY_POINTS, PAPER
+from ._paper import FIDELITY_POINTS, PAPER, ROBOT_TASKS
 
 COLUMNS = [
     ("method", "method"),
@@ -28,6 +28,24 @@ COLUMNS = [
     ("status", "status"),
 ]
 """The table's columns: (row key, header)."""
+
+ROBOT_COLUMNS = [
+    ("method", "method"),
+    ("certified", "certified"),
+    ("min_h", "min h (m)"),
+    ("lower_bound", "proved h &ge; (m)"),
+    ("min_distance", "MuJoCo min distance (m)"),
+    ("closest", "closest pair"),
+    ("joint_limit_violation", "joint limit violation (rad)"),
+    ("executed_min_distance", "executed min distance (m)"),
+    ("tracking_error_max", "tracking error (rad)"),
+    ("goal_error", "goal error (rad)"),
+    ("frechet_to_demonstration", "Fréchet to the demonstration (rad)"),
+    ("solve_s", "solve (s)"),
+    ("check_s", "MuJoCo check (s)"),
+    ("status", "status"),
+]
+"""The robot experiments' table: the MuJoCo check's numbers on the real meshes per method."""
 
 
 # ---------------------------------------------------------------------------------- sentences
@@ -47,15 +65,20 @@ def _speed(ours, theirs):
 def describe(row):
     """One row in words, e.g. ``CDMP (exact): certified, min h = 0.00057 m (proved >= 0.00029 m),
     reaches the goal, deviation 0.1 m, 0.65 s``."""
-    if row["certified"] is None:
-        verdict = ("safe" if row["safe"] else "collides") + f" (sampled min h = {_m(row['min_h'])})"
-    else:
-        verdict = (
-            "certified" if row["certified"] else f"not certified ({row['status']})"
-        ) + f", min h = {_m(row['min_h'])} (proved h >= {_m(row['lower_bound'])})"
-    goal = "reaches the goal" if row["reached_goal"] else f"ends {_m(row['goal_error'])} from the goal"
     timing = f", {_s(row['solve_s'])}" if row["solve_s"] is not None else ""
-    return f"{row['method']}: {verdict}, {goal}, deviation {_m(row['deviation'])}{timing}"
+    return f"{row['method']}: {_verdict(row)}, {_goal(row, _m)}, deviation {_m(row['deviation'])}{timing}"
+
+
+def _verdict(row):
+    if row["certified"] is None:
+        return ("safe" if row["safe"] else "collides") + f" (sampled min h = {_m(row['min_h'])})"
+    return (
+        "certified" if row["certified"] else f"not certified ({row['status']})"
+    ) + f", min h = {_m(row['min_h'])} (proved h >= {_m(row['lower_bound'])})"
+
+
+def _goal(row, unit):
+    return "reaches the goal" if row["reached_goal"] else f"ends {unit(row['goal_error'])} from the goal"
 
 
 def _one(rows, **match):
@@ -166,6 +189,8 @@ def further(rows):
     items = []
     for name in ("runtime", "fidelity"):
         sub = [r for r in rows if r["experiment"] == name]
+        if not sub:  # not selected in this run
+            continue
         exact = _exact(sub)
         coll = sorted((r for r in sub if r["role"] == "collocation"), key=lambda r: r["n_points"])
         comparisons = ", ".join(
@@ -203,6 +228,89 @@ def further(rows):
     return "<ul>" + "".join(f"<li>{html.escape(i)}</li>" for i in items) + "</ul>\n"
 
 
+# ---------------------------------------------------------------------------------- robot arms
+def _rad(x):
+    return "n/a" if x is None else f"{x:.3g} rad"
+
+
+def on_meshes(row):
+    """What MuJoCo's replay of a motion found on the real meshes, in words."""
+    found = []
+    if row["min_obstacle_distance"] < 0:
+        found.append(f"{-row['min_obstacle_distance']:.3g} m into an obstacle")
+    if row["min_self_distance"] < 0:
+        found.append(f"{-row['min_self_distance']:.3g} m into itself")
+    if row["joint_limit_violation"] > 0:
+        found.append(f"{_rad(row['joint_limit_violation'])} past a joint limit")
+    closest = f"closest {_m(row['min_distance'])}" + (f", {row['closest']}" if row["closest"] else "")
+    return ("; ".join(found) or "clear of every mesh inside the joint limits") + f" ({closest})"
+
+
+def describe_robot(row):
+    """One robot row in words: the sphere model's verdict, then the MuJoCo replay's."""
+    timing = f", {_s(row['solve_s'])}" if row["solve_s"] is not None else ""
+    executed = (
+        f"; executed under computed torque: min distance {_m(row['executed_min_distance'])}, "
+        f"tracking error {_rad(row['tracking_error_max'])}"
+        if row["executed_min_distance"] is not None
+        else ""
+    )
+    return (
+        f"{row['method']}: {_verdict(row)}, {_goal(row, _rad)}, Fréchet distance to the demonstration "
+        f"{_rad(row['frechet_to_demonstration'])}{timing}; replayed on the real meshes: {on_meshes(row)}{executed}"
+    )
+
+
+def robot_paragraph(name, rows):
+    """HTML of one robot experiment's text: the task, what was tested, the measured rows."""
+    plain, cdmp = _one(rows, role="nominal"), _one(rows, role="cdmp")
+    claims = [
+        (
+            f"the plain joint-space DMP leaves the safe set (sampled min h = {_m(plain['min_h'])}; "
+            f"on the real meshes {on_meshes(plain)})",
+            plain["min_h"] < 0,
+        ),
+        (
+            "the CDMP is certified and its replay and execution on the real meshes are clear inside "
+            "the joint limits",
+            bool(cdmp["certified"]) and cdmp["clear"],
+        ),
+    ]
+    tested = "; ".join(f"{html.escape(t)}: <b>{'reproduced' if ok else 'NOT reproduced'}</b>" for t, ok in claims)
+    return (
+        f"<p><b>The task:</b> {html.escape(ROBOT_TASKS[name])}</p>\n<p><b>This run:</b> {tested}.</p>\n<ul>"
+        + "".join(f"<li>{html.escape(describe_robot(r))}</li>" for r in rows)
+        + "</ul>\n"
+    )
+
+
+def robot_sections(rows, figures, no_gl, skipped):
+    """HTML of the robot experiments: per experiment its film strip, its ``h(t)`` and joints figure
+    and its text, then their table; or the one line saying what to install."""
+    if skipped:
+        return f"<h2>Robot arms</h2>\n<p>{html.escape(skipped)}</p>\n"
+    if not figures:
+        return ""
+    sections = []
+    for name, (strip, figure) in figures.items():
+        caption = (
+            "The arm along the plain joint-space DMP (top) and the CDMP (bottom), rendered by MuJoCo on the real meshes."
+            if no_gl[name] is None
+            else f"The CDMP's sphere model, drawn by matplotlib without the obstacles: MuJoCo could not render offscreen ({no_gl[name]})."
+        )
+        sections.append(
+            f"<h3>{html.escape(name)}</h3>\n{_img(strip, name + ' film strip')}\n<p>{html.escape(caption)}</p>\n"
+            f"{_img(figure, name + ' figure')}\n" + robot_paragraph(name, [r for r in rows if r["experiment"] == name])
+        )
+    return (
+        "<h2>Robot arms</h2>\n<p>Planned in joint space on each arm's sphere cover; every motion (the CDMP's "
+        "at the control rate, the baselines' at their own samples) replayed at 1 kHz by MuJoCo on the "
+        "model's real collision meshes (distances capped at 0.1 m). Deviation: the discrete Fréchet "
+        "distance to the demonstration in joint space. Solve: CDMP build + solve; CBF-QP steps x median "
+        "time per QP.</p>\n" + "".join(sections) + "<h3>The robot experiments' table</h3>\n" + table(rows, ROBOT_COLUMNS)
+    )
+
+
 # ---------------------------------------------------------------------------------- the page
 def _cell(key, value):
     if value is None:
@@ -214,12 +322,12 @@ def _cell(key, value):
     return f"<td>{html.escape(str(value))}</td>"
 
 
-def table(rows):
+def table(rows, columns=COLUMNS):
     """HTML table of all rows, grouped by experiment; a row's note is its tooltip."""
-    head = "".join(f"<th>{label}</th>" for _, label in [("experiment", "experiment")] + COLUMNS)
+    head = "".join(f"<th>{label}</th>" for _, label in [("experiment", "experiment")] + columns)
     body = "".join(
         f"<tr title='{html.escape(r['note'] or '', quote=True)}'><td>{html.escape(r['experiment'])}</td>"
-        + "".join(_cell(k, r[k]) for k, _ in COLUMNS)
+        + "".join(_cell(k, r[k]) for k, _ in columns)
         + "</tr>\n"
         for r in rows
     )
@@ -234,7 +342,12 @@ td:nth-child(-n+2),th:nth-child(-n+2){text-align:left}
 """The page's CSS."""
 
 
-def write_report(path, rows, figures, seconds, quick):
+def _img(png, alt):
+    data = base64.b64encode(png.read_bytes()).decode("ascii")
+    return f"<img alt='{html.escape(alt)}' src='data:image/png;base64,{data}'>"
+
+
+def write_report(path, rows, figures, seconds, quick, robots=((), {}, {}, None)):
     """Write the report.
 
     Parameters
@@ -247,15 +360,16 @@ def write_report(path, rows, figures, seconds, quick):
     seconds : float
         Wall time of the run so far.
     quick : bool
+    robots : tuple
+        The robot experiments': their rows (``robots.json``), experiment name -> (film strip,
+        figure) PNG files, name -> why MuJoCo could not render (``None`` if it did), and why they
+        were left out of this run (``None`` if they were not).
     """
-    sections = []
-    for name, png in figures.items():
-        data = base64.b64encode(png.read_bytes()).decode("ascii")
-        sub = [r for r in rows if r["experiment"] == name]
-        sections.append(
-            f"<h2>{html.escape(name)}</h2>\n<img alt='{html.escape(name)} figure' "
-            f"src='data:image/png;base64,{data}'>\n" + paragraph(name, sub)
-        )
+    sections = [
+        f"<h2>{html.escape(name)}</h2>\n{_img(png, name + ' figure')}\n"
+        + paragraph(name, [r for r in rows if r["experiment"] == name])
+        for name, png in figures.items()
+    ]
     run = (
         f"{'Quick' if quick else 'Full'} run (cdmp reproduce{' --quick' if quick else ''}), "
         f"{seconds:.0f} s on {os.cpu_count()} cores. Deviation: max distance to the nominal DMP at "
@@ -268,10 +382,9 @@ def write_report(path, rows, figures, seconds, quick):
         f"<style>{STYLE}</style></head><body>\n<h1>cdmp: the CDMP paper's experiments, reproduced</h1>\n"
         f"<p>{html.escape(run)}</p>\n"
         + "".join(sections)
-        + "<h2>Where cdmp goes further</h2>\n"
-        + further(rows)
-        + "<h2>All methods on all experiments</h2>\n"
-        + table(rows)
+        + (("<h2>Where cdmp goes further</h2>\n" + further(rows)) if rows else "")
+        + (("<h2>All methods on all experiments</h2>\n" + table(rows)) if rows else "")
+        + robot_sections(*robots)
         + "</body></html>\n"
     )
     path.write_text(page, encoding="utf-8")

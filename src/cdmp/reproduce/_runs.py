@@ -44,10 +44,12 @@ class Scene:
 
 @dataclass
 class Motion:
-    """One method's executed motion in one experiment: what to draw and its row of the table."""
+    """One method's executed motion in one experiment: what to draw, its row of the table and, for
+    a CDMP, its :class:`~cdmp.result.Result`."""
 
     trace: Trace
     row: dict
+    result: object = None
 
 
 def load_scene(name, path):
@@ -67,7 +69,8 @@ def measure(scene, role, method, t, y, **fields):
     goal_error = float(np.linalg.norm(y[-1] - pr.dmp.goal))
     from_nominal = float(np.linalg.norm(y - nominal, axis=1).max())
     shape = discrete_frechet(y, scene.scenario.demonstration[1])
-    metric = scene.name in SHAPE_METRIC
+    # an arm's path is judged in its joint space, where the nominal DMP's timing means little
+    metric = scene.name in SHAPE_METRIC or scene.scenario.robot is not None
     row = {
         "experiment": scene.name,
         "method": method,
@@ -174,11 +177,14 @@ def run_cbf(scene):
 
 def run_cdmp(scene, method="exact", n_points=None, epsilon=None, repeat=1):
     """Solve the scene's CDMP (``epsilon`` replaces its ``max_deviation``) ``repeat`` times and
-    measure it; its ``solve_s`` is the median."""
+    measure it; its ``solve_s`` is the median. A robot scene is solved as ``cdmp solve`` solves
+    its scenario (``epsilon`` is not taken), MuJoCo check included."""
     problem = scene.problem if epsilon is None else replace(scene.problem, epsilon=epsilon)
-    results = [
-        solve(problem, method, **({} if n_points is None else {"n_points": n_points})) for _ in range(repeat)
-    ]
+    options = {} if n_points is None else {"n_points": n_points}
+    if scene.scenario.robot is not None:  # as `cdmp solve` does: with the MuJoCo check of the motion
+        results = [scene.scenario.solve(method, n_points) for _ in range(repeat)]
+    else:
+        results = [solve(problem, method, **options) for _ in range(repeat)]
     result = results[-1]
     cert, timing = result.certificate, result.timing
     t, y = np.asarray(result.trajectory["t"]), np.asarray(result.trajectory["y"])
@@ -219,7 +225,7 @@ def run_cdmp(scene, method="exact", n_points=None, epsilon=None, repeat=1):
         nodes = np.linspace(0.0, result.solver["horizon"], n_points)
         row["min_h_at_nodes"] = float(scene.problem.safe_set.h(motion.trace.at(nodes), nodes).min())
         motion = Motion(motion.trace._replace(marks=nodes), row)
-    return motion
+    return replace(motion, result=result)
 
 
 def baselines(scene):
