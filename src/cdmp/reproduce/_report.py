@@ -242,7 +242,7 @@ def on_meshes(row):
         found.append(f"{-row['min_self_distance']:.3g} m into itself")
     if row["joint_limit_violation"] > 0:
         found.append(f"{_rad(row['joint_limit_violation'])} past a joint limit")
-    closest = f"closest {_m(row['min_distance'])}" + (f", {row['closest']}" if row["closest"] else "")
+    closest = f"closest {_m(row['min_distance'])}" + (f", {row['closest']}" if row["closest"] else ", the cap")
     return ("; ".join(found) or "clear of every mesh inside the joint limits") + f" ({closest})"
 
 

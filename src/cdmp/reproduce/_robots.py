@@ -5,8 +5,8 @@ A robot experiment's row is the point experiments' row (:func:`~cdmp.reproduce._
 ``h`` of the joint safe set, the goal error in rad, ``deviation`` the discrete Fréchet distance
 to the demonstration in joint space, in rad) and the MuJoCo check of the motion at 1 kHz:
 
-* ``min_distance`` (m, capped at the check's ``distmax``) and ``closest`` (the geom pair, at
-  ``t_closest``), ``min_obstacle_distance``, ``min_self_distance``;
+* ``min_distance`` (m, capped at the check's ``distmax``, 0.1 m) and ``closest`` (the geom pair,
+  at ``t_closest``; none at the cap), ``min_obstacle_distance``, ``min_self_distance``;
 * ``joint_limit_violation`` (rad, 0 inside the model's limits);
 * ``clear`` -- no mesh touched and inside the limits; for a CDMP also its execution under
   computed torque (``executed_min_distance``, ``tracking_error_max``), as ``cdmp solve`` checks it,
@@ -35,7 +35,8 @@ def robots_missing():
 
 
 def _check_fields(check, seconds):
-    where = check["where"]
+    # at the cap every pair is at least that far: no pair is the closest
+    where = check["where"] if check["min_distance"] < check["distmax"] else None
     return {
         "min_distance": check["min_distance"],
         "closest": " / ".join(where["geoms"]) if where else None,
