@@ -51,7 +51,7 @@ def test_a_robot_experiment_is_certified_and_its_motion_clears_the_real_meshes(n
     assert result.mujoco_check["ok"] and result.mujoco_check["executed"]["min_distance"] >= 0
 
 
-def test_the_block_stacking_goal_holds_the_hand_over_the_taller_stack_and_its_nominal_hits_the_new_block(mujoco):
+def test_block_stacking_goal_is_over_the_taller_stack_and_the_nominal_hits_the_new_block(mujoco):
     from cdmp.experiments.make_joint_demonstrations import STACKING
     from cdmp.robots.mujoco_check import check_motion
     from cdmp.shapes import NUMPY
