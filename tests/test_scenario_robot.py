@@ -208,3 +208,150 @@ def test_without_the_robots_extra_a_robot_scenario_says_what_to_install(tmp_path
         "robot: robot models need the optional extra; install it with pip install 'cdmp[robots]'"
     )
     assert "\n" not in err and not (tmp_path / "r.json").exists()
+
+
+# ---------------------------------------------------------------- Cartesian demonstrations and goals
+def write_cartesian(tmp_path, scenario, arm, start, goal, duration=1.0, edit=None):
+    """A scenario whose demonstration is the tool-point path (``t,x,y,z``) of the joint motion from
+    ``start`` to ``goal``; ``edit(P)`` may move its points first."""
+    T, Q = min_jerk_demo(np.asarray(start, float), np.asarray(goal, float), duration=duration)
+    P = arm.tool_point(NUMPY, Q)
+    P = P if edit is None else edit(P)
+    np.savetxt(tmp_path / "pen.csv", np.column_stack([T, P]), delimiter=",", header="t,x,y,z", comments="")
+    path = tmp_path / "scene.yaml"
+    demonstration = {"file": "pen.csv", "space": "cartesian"}
+    path.write_text(yaml.safe_dump({**scenario, "demonstration": {**demonstration, **scenario.get("demonstration", {})}}))
+    return path, T, P
+
+
+TOY_START, TOY_GOAL = [-1.0, -0.3, 0.8], [1.0, -0.3, 0.8]
+CARTESIAN = {**SWEEP, "start": TOY_START, "demonstration": {}}
+
+
+def test_a_cartesian_gen3_demonstration_is_planned_through_the_ik_which_the_result_reports(tmp_path):
+    pytest.importorskip("mujoco")
+    from cdmp.robots import load_robot
+
+    start, goal = GEN3_HOME + [-0.6, 0, 0, 0, 0, 0, 0], GEN3_HOME + [0.6, 0, 0, 0, 0, 0, 0]
+    scenario = {**GEN3_REACH, "start": start.tolist(), "demonstration": {}}
+    path, T, P = write_cartesian(tmp_path, scenario, load_robot("kinova_gen3"), start, goal, duration=2.0)
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 0
+    out = json.loads((tmp_path / "r.json").read_text())
+    assert out["certified"], out["message"]
+    ik = out["ik"]
+    assert ik["samples"] == len(T) and ik["max_error"] <= 1e-6 and 0 <= ik["rms_error"] <= ik["max_error"]
+    assert ik["at_limit"] is False and ik["tolerance"] == 1e-3 and "goal_error" not in ik
+    tool = np.array(out["trajectory"]["tool"])
+    np.testing.assert_allclose(tool[0], P[0], atol=1e-6)  # the arm starts where the pen path does
+    assert np.linalg.norm(tool[-1] - P[-1]) < 0.01  # ... and ends near its end
+
+
+def test_the_joint_demonstration_of_a_cartesian_one_puts_the_tool_on_every_sample(tmp_path, toy_models):
+    path, T, P = write_cartesian(tmp_path, CARTESIAN, toy_arm(), TOY_START, TOY_GOAL)
+    scenario = load_scenario(path)
+    T_joint, Q = scenario.demonstration
+    np.testing.assert_array_equal(T_joint, T)
+    assert Q.shape == (len(T), 3)
+    np.testing.assert_allclose(toy_arm().tool_point(NUMPY, Q), P, atol=1e-6)
+    np.testing.assert_allclose(Q[0], TOY_START, atol=1e-6)  # the search starts at `start`
+    assert scenario.ik["max_error"] <= 1e-6 and scenario.ik["samples"] == len(T)
+
+
+def test_a_cartesian_goal_is_the_pose_the_ik_finds_for_it(tmp_path, toy_models):
+    arm = toy_arm()
+    target = arm.tool_point(NUMPY, np.array([[0.8, -0.2, 0.9]]))[0]
+    path = write(tmp_path, {**SWEEP, "goal": {"position": target.tolist()}})
+    scenario = load_scenario(path)
+    goal = scenario.problem.dmp.goal
+    assert np.linalg.norm(arm.tool_point(NUMPY, goal[None])[0] - target) <= 1e-6
+    assert scenario.ik["goal_error"] <= 1e-6 and scenario.ik["samples"] == 0
+    result = scenario.solve()
+    assert result.to_dict()["ik"] == scenario.ik
+
+
+def test_a_looser_ik_tolerance_accepts_a_point_just_out_of_reach_and_reports_the_miss(tmp_path, toy_models):
+    arm = toy_arm()  # the tool is at most 0.7 m from the shoulder, 0.3 m above the base
+    far = [0.0, 0.0, 0.3 + 0.705]
+    text = refused(tmp_path, {**SWEEP, "goal": {"position": far}})
+    assert "scene.yaml: goal.position [0, 0, 1.005] is out of reach" in text and "5.0 mm" in text
+    scenario = load_scenario(
+        write(tmp_path, {**SWEEP, "goal": {"position": far}, "demonstration": {"file": "joints.csv", "ik_tolerance": 0.01}})
+    )
+    assert scenario.ik["max_error"] == pytest.approx(0.005, abs=1e-6) and scenario.ik["tolerance"] == 0.01
+    assert np.linalg.norm(arm.tool_point(NUMPY, scenario.problem.dmp.goal[None])[0] - far) == pytest.approx(0.005)
+
+
+def test_an_unreachable_demonstration_sample_exits_2_naming_the_sample_and_writes_nothing(tmp_path, toy_models, capsys):
+    def stretch(P):
+        P = P.copy()
+        P[150:, :2] *= 3.0  # from t = 0.75 s the path leaves the arm's reach
+        return P
+
+    path, T, P = write_cartesian(tmp_path, CARTESIAN, toy_arm(), TOY_START, TOY_GOAL, edit=stretch)
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"scene.yaml: demonstration sample 150 (t = {T[150]:g} s) at [" in err
+    assert "is out of reach: the IK's closest pose inside the joint limits puts the tool point" in err
+    assert "(demonstration.ik_tolerance is 1 mm)" in err
+    assert "\n" not in err and not (tmp_path / "r.json").exists()
+
+
+@pytest.mark.parametrize(
+    "change, demo, message",
+    [
+        (
+            {"goal": {"position": [0.5, 0.0]}},
+            {},
+            "goal.position must have 3 coordinates (a tool point in the base frame, m), got 2",
+        ),
+        ({"goal": {"position": [5.0, 0.0, 0.3]}}, {}, "goal.position [5, 0, 0.3] is out of reach"),
+        ({"goal": {"point": [0.5, 0.0, 0.3]}}, {}, "goal.position is required"),
+        (
+            {"demonstration": {"file": "joints.csv", "ik_tolerance": 0}},
+            {},
+            "demonstration.ik_tolerance must be > 0, got 0",
+        ),
+        (
+            {"demonstration": {"file": "joints.csv", "space": "cartesian"}},
+            {"start": (0.3, 0.0, 0.5, 0.0), "goal": (0.4, 0.0, 0.5, 0.0)},
+            "demonstration has 4 coordinates, but a Cartesian one (space: cartesian) is a tool-point path "
+            "t,x,y,z (base frame, m)",
+        ),
+        (
+            {"demonstration": {"file": "joints.csv", "space": "xyz"}},
+            {},
+            "demonstration.space must be one of 'joint' or 'cartesian', got 'xyz'",
+        ),
+    ],
+)
+def test_bad_cartesian_input_is_refused_naming_the_field(tmp_path, toy_models, change, demo, message):
+    text = refused(tmp_path, {**SWEEP, **change}, **demo)
+    assert f"scene.yaml: {message}" in text and "\n" not in text
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"goal": {"position": [0.5, 0.0, 0.0]}}, "goal.position needs a robot: block"),
+        ({"demonstration": {"file": "joints.csv", "space": "joint"}}, "demonstration.space joint needs a robot: block"),
+    ],
+)
+def test_without_a_robot_joint_space_and_cartesian_goals_are_refused(tmp_path, change, message):
+    scenario = {key: value for key, value in {**SWEEP, **change}.items() if key != "robot"}
+    text = refused(tmp_path, scenario)
+    assert f"scene.yaml: {message}" in text and "\n" not in text
+
+
+def test_without_a_robot_a_cartesian_demonstration_is_the_motion_itself(tmp_path):
+    plain = {key: value for key, value in SWEEP.items() if key != "robot"}
+    marked = {**plain, "demonstration": {"file": "joints.csv", "space": "cartesian"}}
+    one, other = load_scenario(write(tmp_path, plain)), load_scenario(write(tmp_path, marked))
+    np.testing.assert_array_equal(one.demonstration[1], other.demonstration[1])
+    np.testing.assert_array_equal(one.problem.dmp.weights, other.problem.dmp.weights)
+    assert one.ik is None and other.ik is None
+
+
+def test_a_tool_point_path_given_as_joints_says_how_to_mark_it_cartesian(tmp_path):
+    pytest.importorskip("mujoco")
+    text = refused(tmp_path, GEN3_REACH, start=(0.3, 0.0, 0.5), goal=(0.4, 0.0, 0.5))
+    assert "(a tool-point path t,x,y,z needs demonstration.space: cartesian)" in text

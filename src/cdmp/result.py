@@ -45,6 +45,11 @@ class Result:
     mujoco_check : dict or None
         For an arm: the independent check on its real meshes in MuJoCo
         (:func:`cdmp.robots.mujoco_check.check_plan`), or ``ran: False`` and the ``reason``.
+    ik : dict or None
+        For an arm whose demonstration or goal was Cartesian: the inverse kinematics' tool-point
+        ``max_error`` and ``rms_error`` (m), ``at_limit`` (a pose at a joint limit less the
+        margin), ``samples`` (of the demonstration), ``tolerance`` and ``goal_error``
+        (:attr:`cdmp.scenario.Scenario.ik`).
     """
 
     status: str
@@ -58,6 +63,7 @@ class Result:
     solver: dict = field(default_factory=dict)
     robot: dict | None = None
     mujoco_check: dict | None = None
+    ik: dict | None = None
 
     @property
     def certified(self):
@@ -96,6 +102,7 @@ class Result:
             "solver": dict(self.solver),
             **({} if self.robot is None else {"robot": dict(self.robot)}),
             **({} if self.mujoco_check is None else {"mujoco_check": dict(self.mujoco_check)}),
+            **({} if self.ik is None else {"ik": dict(self.ik)}),
         }
 
     def to_json(self, indent=None):

@@ -48,7 +48,9 @@ from pydantic import (
     BaseModel,
     BeforeValidator,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     ValidationError,
     create_model,
     model_validator,
@@ -90,6 +92,9 @@ one nine times) is refused before it is expanded. Long demonstrations belong in 
 MAX_YAML_DEPTH = 32
 """Deepest nesting of a scenario file (the schema's is 7: ``safe_set.avoid[0].A[i][j]``); a deeper
 file is a mistake, and reading it recursively could exhaust Python's stack."""
+IK_TOLERANCE = 1e-3
+"""Default ``demonstration.ik_tolerance`` (m): the largest tool-point error of the IK accepted for a
+Cartesian sample or goal; a point farther from every pose inside the joint limits is out of reach."""
 N_POINTS_RANGE = (2, 20_000)
 """Accepted ``solver.n_points``: fewer than 2 points is no transcription; more than 20000 is a
 typo rather than a request (each method also has its own, smaller limit)."""
@@ -156,12 +161,25 @@ class PointsSpec(_Spec):
 class DemonstrationSpec(_Spec):
     file: str | None = None
     points: PointsSpec | None = None
+    # what the samples are: a robot's joint vectors (its default) or tool-point positions (m, base
+    # frame) turned into joint vectors by the IK; without a robot, points of the motion itself
+    space: Literal["joint", "cartesian"] | None = None
+    ik_tolerance: Annotated[float, Field(gt=0, le=MAX_ABS)] = IK_TOLERANCE
 
     @model_validator(mode="after")
     def _one_source(self):
         if (self.file is None) == (self.points is None):
             raise ValueError("needs exactly one of 'file' (a CSV) or 'points' ({t: [...], y: [[...]]})")
         return self
+
+
+class PositionSpec(_Spec):
+    position: Vector  # a tool point (m, base frame) that the IK turns into a joint vector
+
+
+def _kind(value):
+    """The tag of a list-or-mapping field's value (a mapping's errors are then its fields')."""
+    return "mapping" if isinstance(value, dict) else "list"
 
 
 # Fields left out (None) take the core constructors' defaults, which are defined there only.
@@ -224,7 +242,12 @@ class ScenarioSpec(_Spec):
     demonstration: DemonstrationSpec
     dmp: DMPSpec = DMPSpec()
     start: Vector | None = None
-    goal: Vector | None = None
+    goal: (
+        Annotated[
+            Annotated[Vector, Tag("list")] | Annotated[PositionSpec, Tag("mapping")], Discriminator(_kind)
+        ]
+        | None
+    ) = None
     tau: Annotated[float, Field(gt=0, le=MAX_ABS)] | None = None
     safe_set: SafeSetSpec
     zbf: ZBFSpec = ZBFSpec()
@@ -256,6 +279,10 @@ class Scenario:
     robot : robot model or None
         The arm of a ``robot:`` scenario (:func:`cdmp.robots.load_robot`), whose joint vectors
         the motion is; its safe set is then a :class:`~cdmp.joint_safe_set.JointSafeSet`.
+    ik : dict or None
+        With a Cartesian demonstration or goal, the IK's report (``max_error``, ``rms_error`` in
+        m, ``at_limit``, ``samples``, ``tolerance``, ``goal_error`` for a Cartesian goal); the
+        result's ``ik``.
     """
 
     path: Path
@@ -266,6 +293,7 @@ class Scenario:
     time_limit: float | None = None
     inputs: tuple = ()
     robot: object = None
+    ik: dict | None = None
 
     def solve(self, method=None, n_points=None, time_limit=None):
         """Solve the problem with the scenario's solver, or the ``method`` / ``n_points`` /
@@ -294,6 +322,7 @@ class Scenario:
                 "lipschitz": self.problem.safe_set.lipschitz,
             }
             result.trajectory["tool"] = self.robot.tool_point(NUMPY, result.trajectory["y"])
+            result.ik = None if self.ik is None else dict(self.ik)
             _check_in_mujoco(result, self.robot, self.problem.safe_set.world)
         return result
 
@@ -362,6 +391,7 @@ def load_scenario(path, data=None):
     spec = _validate(path, read_yaml(path) if data is None else data)
     robot = None if spec.robot is None else _robot(path, spec.robot)
     T, Y = _demonstration(path, spec.demonstration)
+    Y, spec, ik = _joint_task(path, spec, T, Y, robot)
     inputs = (path,) if spec.demonstration.file is None else (path, path.parent / spec.demonstration.file)
     return Scenario(
         path=path,
@@ -372,6 +402,7 @@ def load_scenario(path, data=None):
         time_limit=spec.solver.time_limit,
         inputs=inputs,
         robot=robot,
+        ik=ik,
     )
 
 
@@ -691,6 +722,77 @@ def _robot(file, spec):
         raise ScenarioError(file, f"robot.model: {err}") from None
 
 
+def _joint_task(file, spec, T, Y, robot):
+    """A robot scenario's Cartesian demonstration (``demonstration.space: cartesian``) and goal
+    (``goal: {position: [x, y, z]}``) turned into joint vectors by the IK of the tool point
+    (:mod:`cdmp.robots.ik`), inside the joint limits less ``robot.joint_margin``.
+
+    The path's first search starts at ``start`` if given, else at the robot's rest posture, and
+    the goal's at the demonstration's last pose. Returns the joint demonstration (n, n_joints), the
+    spec with the goal as a joint vector, and the IK's report for the result (None without IK).
+    """
+    cartesian = spec.demonstration.space == "cartesian"
+    position = spec.goal if isinstance(spec.goal, PositionSpec) else None
+    if robot is None:
+        if spec.demonstration.space == "joint":
+            raise ScenarioError(
+                file, "demonstration.space joint needs a robot: block; without one the samples are the motion's"
+            )
+        if position is not None:
+            raise ScenarioError(
+                file, "goal.position needs a robot: block; without one the goal is a point (goal: [x, y, ...])"
+            )
+        return Y, spec, None
+    if not cartesian and position is None:
+        return Y, spec, None
+    from .robots.ik import IKSolution, ToolIK
+
+    n, tolerance = len(robot.joint_names), spec.demonstration.ik_tolerance
+    if cartesian and Y.shape[1] != 3:
+        raise ScenarioError(
+            file,
+            f"demonstration has {Y.shape[1]} coordinates, but a Cartesian one (space: cartesian) is a "
+            "tool-point path t,x,y,z (base frame, m)",
+        )
+    if position is not None and len(position.position) != 3:
+        raise ScenarioError(
+            file, f"goal.position must have 3 coordinates (a tool point in the base frame, m), got "
+            f"{len(position.position)}"
+        )
+    _coordinates(file, "start", spec.start, n)
+    margin = 0.0 if spec.robot.joint_margin is None else spec.robot.joint_margin
+    # a margin of the wrong size is refused by JointSafeSet, in its words, once the problem is built
+    ik = ToolIK(robot, joint_margin=margin if np.size(margin) in (1, n) else 0.0)
+    solved, seed = [], spec.start
+    if cartesian:
+        path = ik.solve(Y, seed)
+        far = np.flatnonzero(path.error > tolerance)
+        if far.size:
+            k = int(far[0])
+            raise ScenarioError(
+                file, f"demonstration sample {k} (t = {T[k]:g} s) at {_out_of_reach(Y[k], path.error[k], tolerance)}"
+            )
+        Y, solved = path.q, [path]
+    report = {"samples": len(T) if cartesian else 0, "tolerance": tolerance}
+    if position is not None:
+        goal = ik.solve([position.position], Y[-1])
+        if goal.max_error > tolerance:
+            raise ScenarioError(file, f"goal.position {_out_of_reach(position.position, goal.max_error, tolerance)}")
+        spec = spec.model_copy(update={"goal": goal.q[0].tolist()})
+        solved.append(goal)
+        report["goal_error"] = goal.max_error
+    both = IKSolution(*(np.concatenate([getattr(s, f) for s in solved]) for f in ("q", "error", "at_limit")))
+    return Y, spec, {**both.report(), **report}
+
+
+def _out_of_reach(point, error, tolerance):
+    return (
+        f"[{', '.join(f'{v:.4g}' for v in point)}] is out of reach: the IK's closest pose inside the "
+        f"joint limits puts the tool point {error * 1e3:.1f} mm from it (demonstration.ik_tolerance "
+        f"is {tolerance * 1e3:g} mm)"
+    )
+
+
 def _joint_safe_set(file, spec, robot, shapes):
     """The world (obstacles in the base frame) and the tool point's set, composed with the joint
     limits and self collision. ``margin`` applies to every term, ``blend`` to every smooth min."""
@@ -746,10 +848,11 @@ def _within_limits(file, robot, dmp):
 def _problem(file, spec, T, Y, robot=None):
     d = Y.shape[1]
     if robot is not None and d != len(robot.joint_names):
+        hint = " (a tool-point path t,x,y,z needs demonstration.space: cartesian)" if d == 3 else ""
         raise ScenarioError(
             file,
             f"demonstration has {d} joint columns but the robot {robot.name} has "
-            f"{len(robot.joint_names)} joints ({', '.join(robot.joint_names)})",
+            f"{len(robot.joint_names)} joints ({', '.join(robot.joint_names)}){hint}",
         )
     for field in ("start", "goal"):
         _coordinates(file, field, getattr(spec, field), d)
@@ -842,7 +945,11 @@ def _walk(loc):
     for key in loc:
         nxt = None
         for option in _options(node):
-            if isinstance(key, int) and typing.get_origin(option) is list:
+            if (key == "list" and typing.get_origin(option) is list) or (
+                key == "mapping" and isinstance(option, type) and issubclass(option, BaseModel)
+            ):
+                nxt = option  # a list-or-mapping field's tag (:func:`_kind`): not part of the path
+            elif isinstance(key, int) and typing.get_origin(option) is list:
                 nxt, path = typing.get_args(option)[0], f"{path}[{key}]"
             elif isinstance(option, type) and issubclass(option, BaseModel):
                 if key in option.model_fields:
