@@ -18,6 +18,9 @@ With a ``robot:`` block (``model: kinova_gen3 | panda`` or a path; ``tool``, ``j
 in the model's joint order, the shapes are in the robot's base frame, and the safe set is a
 :class:`~cdmp.joint_safe_set.JointSafeSet` (joint limits, the arm's spheres clear of the shapes,
 self collision, the tool point's set); the models come from the optional extra ``cdmp[robots]``.
+A robot's demonstration may instead be the tool point's path (``demonstration: {file: F, space:
+cartesian}``, ``t,x,y,z``) and its goal a tool point (``goal: {position: [x, y, z]}``), turned
+into joint vectors by the IK of :mod:`cdmp.robots.ik` (:func:`_joint_task`).
 
 Every invalid input raises :class:`ScenarioError` with a one-line message ``FILE: field message``
 (``scenario.yaml: safe_set.avoid[0].radius must be > 0, got -1.0``). Rules that a core constructor

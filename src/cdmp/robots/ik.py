@@ -15,7 +15,7 @@ is the closest one the limits allow::
     min_q  1/2 |p(q) - y|^2 + 1/2 w^2 |q - q_rest|^2     s.t.  lo <= q <= hi   (closest)
 
 solved by IPOPT (an SQP on it stalls: its Hessian is indefinite off the target), then the exact
-problem is tried again from there. Every pose is clipped into the bounds and its error ``|p(q) -
+problem again, by IPOPT from there (the SQP tends to stop where it stopped before). Every pose is clipped into the bounds and its error ``|p(q) -
 y|`` measured afterwards, so what is reported is what the pose does, whatever a solver said.
 Orientation is left free. Measurements (speed, error, the SciPy alternative) are in
 benchmarks/README.md (``benchmarks/bench_ik.py``).
@@ -134,7 +134,7 @@ class ToolIK:
             {**nlp, "f": 0.5 * ca.sumsqr(p - y) + 0.5 * REST_WEIGHT**2 * ca.sumsqr(q - rest_)},
             ipopt,
         )
-        self._polish = ca.nlpsol("ik_polish", "ipopt", {**nlp, "f": exact["f"], "g": exact["g"]}, ipopt)
+        self._polish = ca.nlpsol("ik_polish", "ipopt", {**nlp, **exact}, ipopt)
 
     def _error(self, q, target):
         return float(np.linalg.norm(np.asarray(self._tool(q)).ravel() - target))
