@@ -17,7 +17,13 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import least_squares
 
-from cdmp.experiments.make_joint_demonstrations import drawing
+from cdmp.experiments.make_joint_demonstrations import (
+    BOARD,
+    PANDA_READY,
+    PEN,
+    minimum_jerk,
+    rounded_rectangle,
+)
 from cdmp.robots import load_robot
 from cdmp.robots.ik import REST_WEIGHT, ToolIK, rest_posture
 from cdmp.shapes import CASADI, NUMPY
@@ -73,9 +79,9 @@ def main():
     parser.add_argument("--repeat", type=int, default=3)
     repeat = parser.parse_args().repeat
 
-    panda = load_robot("panda", tool=[0.0, 0.0, 0.1])  # the drawing's pen
-    pen = drawing(rate=250.0)[1]
-    ready = rest_posture(panda)
+    panda = load_robot("panda", tool=PEN)
+    t = np.linspace(0.0, 4.0, 1001)
+    pen = rounded_rectangle(minimum_jerk(t / 4.0), **BOARD)
     gen3 = load_robot("kinova_gen3")
     rng = np.random.default_rng(0)
     lo, hi = np.nan_to_num(gen3.lower, neginf=-np.pi), np.nan_to_num(gen3.upper, posinf=np.pi)
@@ -84,9 +90,9 @@ def main():
     print("| IK, case | ms / sample (CPU) | max error (m) | RMS error (m) | samples at a limit | largest joint step (rad) |")
     print("|---|---|---|---|---|---|")
     ik = ToolIK(panda, MARGIN)
-    row("ToolIK, Panda drawing", panda, pen, None, lambda y, _: ik.solve(y, ready).q, repeat)
+    row("ToolIK, Panda drawing", panda, pen, None, lambda y, _: ik.solve(y, PANDA_READY).q, repeat)
     scipy = scipy_ik(panda)
-    row("SciPy, Panda drawing", panda, pen, None, lambda y, _: scipy(y, ready), repeat)
+    row("SciPy, Panda drawing", panda, pen, None, lambda y, _: scipy(y, PANDA_READY), repeat)
     ik = ToolIK(gen3, MARGIN)
     rest = rest_posture(gen3)
     singles = np.arange(len(reach))

@@ -8,10 +8,10 @@ spline through the poses at knots spaced by their joint distance, with zero slop
 and its parameter follows the rest-to-rest minimum-jerk profile of time, so the record starts and
 ends at rest. No tremor is added: the experiments are about the arm's clearance, not the fit.
 
-The drawing is the exception: a pen kept on a board is a tool-point path, so its demonstration is
-that path (``panda_drawing_pen.csv``, ``t,x,y,z`` in metres, :func:`drawing`), which the scenario
-(``demonstration.space: cartesian``) turns into the Panda's joint path by the IK of
-:mod:`cdmp.robots.ik`, from the ready pose on.
+The drawing is the exception: a pen kept on a board is a tool-point path, so its joint path comes
+from an inverse kinematics (:func:`drawing`): SciPy's bounded least squares on the tool point of
+the Panda's own FK, started at the previous sample's solution and pulled weakly (1e-2) towards
+the ready pose, so the joint path is as smooth as the pen's.
 
 Run ``python src/cdmp/experiments/make_joint_demonstrations.py`` to regenerate the files next to
 this script.
@@ -64,9 +64,12 @@ DEMONSTRATIONS = {
 }
 """File name -> (duration in s, the joint poses (7,) the path passes through, in order)."""
 
+PANDA_READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 BOARD = {"center": np.array([0.45, 0.0, 0.30]), "half": np.array([0.10, 0.08]), "corner_radius": 0.02}
 """The rectangle the pen draws on the board z = 0.30 m, counter-clockwise seen from above, from the
 middle of its near edge back to it."""
+PEN = [0.0, 0.0, 0.1]
+"""The pen's tip in the Panda's flange frame (m)."""
 
 
 def rounded_rectangle(u, center, half, corner_radius):
@@ -99,9 +102,28 @@ def rounded_rectangle(u, center, half, corner_radius):
 
 
 def drawing(duration=4.0, rate=100.0):
-    """The pen drawing the board's rectangle: ``t`` (n,) and the pen's tip ``y`` (n, 3)."""
+    """The Panda drawing the board's rectangle with the pen: ``t`` (n,), ``q`` (n, 7) and the IK's
+    largest tool-point error (m)."""
+    from scipy.optimize import least_squares
+
+    from cdmp.robots import load_robot
+    from cdmp.shapes import NUMPY
+
+    arm = load_robot("panda", tool=PEN)
     t = np.linspace(0.0, duration, int(round(duration * rate)) + 1)
-    return t, rounded_rectangle(minimum_jerk(t / duration), **BOARD)
+    targets = rounded_rectangle(minimum_jerk(t / duration), **BOARD)
+    q, path = PANDA_READY, []
+    for target in targets:
+        q = least_squares(
+            lambda v, y=target: np.r_[arm.tool_point(NUMPY, v[None])[0] - y, 1e-2 * (v - PANDA_READY)],
+            q,
+            bounds=(arm.lower + 0.1, arm.upper - 0.1),
+            xtol=1e-12,
+            ftol=1e-12,
+        ).x
+        path.append(q)
+    path = np.array(path)
+    return t, path, float(np.linalg.norm(arm.tool_point(NUMPY, path) - targets, axis=1).max())
 
 
 def minimum_jerk(u):
@@ -120,8 +142,8 @@ def joint_path(poses, duration, rate=100.0):
     return t, path(minimum_jerk(t / duration))
 
 
-def write(name, t, q, columns=None):
-    header = "t," + ",".join(columns or [f"q{j + 1}" for j in range(q.shape[1])])
+def write(name, t, q):
+    header = "t," + ",".join(f"q{j + 1}" for j in range(q.shape[1]))
     np.savetxt(
         HERE / name,
         np.column_stack([t, q]),
@@ -136,7 +158,9 @@ def write(name, t, q, columns=None):
 def main():
     for name, (duration, poses) in DEMONSTRATIONS.items():
         write(name, *joint_path(poses, duration))
-    write("panda_drawing_pen.csv", *drawing(), columns=["x", "y", "z"])
+    t, q, error = drawing()
+    write("panda_drawing_joints.csv", t, q)
+    print(f"drawing: IK tool-point error at most {error * 1e3:.2f} mm")
 
 
 if __name__ == "__main__":

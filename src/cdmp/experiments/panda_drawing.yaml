@@ -14,7 +14,7 @@ robot:
       - {type: sphere, center: [0.55, 0.0, 0.30], radius: 0.025}
     blend: 0.001
     margin: 0.001
-demonstration: {file: panda_drawing_pen.csv, space: cartesian}  # the pen tip, through the IK
+demonstration: {file: panda_drawing_joints.csv}
 safe_set:
   avoid:
     - {type: box, center: [0.45, 0.0, 0.15], half_extents: [0.2, 0.3, 0.05]}  # the table, top at 0.2 m
