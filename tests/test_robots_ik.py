@@ -81,3 +81,14 @@ def test_along_a_path_the_poses_change_as_little_as_the_tool_point_does():
     step = np.abs(np.diff(solution.q, axis=0)).max()
     assert step < 0.05  # the tool moves 3 mm a sample: no jump to another branch of the IK
     np.testing.assert_allclose(solution.q[0], solution.q[-1], atol=1e-6)  # a closed path closes
+
+
+def test_with_a_tolerance_a_path_stops_at_its_first_sample_out_of_reach():
+    arm = toy_arm()
+    s = np.linspace(0.0, 1.0, 50)
+    path = np.column_stack([0.3 + 0.1 * s, np.zeros_like(s), np.full_like(s, 0.5)])
+    path[20:] *= 1000.0  # the rest of the path in millimetres
+    solution = ToolIK(arm).solve(path, tolerance=1e-3)
+    assert len(solution.q) == len(solution.error) == 21
+    assert np.all(solution.error[:20] <= 1e-9) and solution.error[20] > 1.0
+    assert len(ToolIK(arm).solve(path[:20], tolerance=1e-3).q) == 20

@@ -768,7 +768,7 @@ def _joint_task(file, spec, T, Y, robot):
     ik = ToolIK(robot, joint_margin=margin if np.size(margin) in (1, n) else 0.0)
     solved, seed = [], spec.start
     if cartesian:
-        path = ik.solve(Y, seed)
+        path = ik.solve(Y, seed, tolerance)
         far = np.flatnonzero(path.error > tolerance)
         if far.size:
             k = int(far[0])

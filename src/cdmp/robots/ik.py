@@ -154,7 +154,7 @@ class ToolIK:
         q, error = self._solve(self._polish, closest, target, lbg=0.0, ubg=0.0)
         return (q, error) if error < far else (closest, far)
 
-    def solve(self, targets, seed=None):
+    def solve(self, targets, seed=None, tolerance=None):
         """Poses along a path, each search started at the previous pose.
 
         Parameters
@@ -163,10 +163,15 @@ class ToolIK:
             Tool-point path in the base frame (m), in order.
         seed : array, shape (n_joints,), optional
             Start of the first search (default: the rest posture).
+        tolerance : float, optional
+            Stop at the first sample whose error exceeds it (the solution then ends there): a
+            point out of reach costs two IPOPT solves, and a path given in the wrong unit is out
+            of reach at every sample.
 
         Returns
         -------
         IKSolution
+            Of the first ``n`` samples, or fewer if ``tolerance`` stopped it.
         """
         targets = np.asarray(targets, float).reshape(-1, 3)
         q = self.rest if seed is None else np.asarray(seed, float).reshape(self.rest.shape)
@@ -175,6 +180,8 @@ class ToolIK:
             q, error = self.pose(target, q)
             poses.append(q)
             errors.append(error)
-        poses = np.array(poses).reshape(len(targets), len(self.rest))
+            if tolerance is not None and error > tolerance:
+                break
+        poses = np.array(poses).reshape(len(errors), len(self.rest))
         at_limit = np.any((poses <= self.lower + AT_LIMIT) | (poses >= self.upper - AT_LIMIT), axis=1)
         return IKSolution(poses, np.array(errors), at_limit)
