@@ -15,10 +15,10 @@ is the closest one the limits allow::
     min_q  1/2 |p(q) - y|^2 + 1/2 w^2 |q - q_rest|^2     s.t.  lo <= q <= hi   (closest)
 
 solved by IPOPT (an SQP on it stalls: its Hessian is indefinite off the target), then the exact
-problem again, by IPOPT from there (the SQP tends to stop where it stopped before). Every pose is clipped into the bounds and its error ``|p(q) -
-y|`` measured afterwards, so what is reported is what the pose does, whatever a solver said.
-Orientation is left free. Measurements (speed, error, the SciPy alternative) are in
-benchmarks/README.md (``benchmarks/bench_ik.py``).
+problem again, by IPOPT from there (the SQP tends to stop where it stopped before). Every pose is
+clipped into the bounds and its error ``|p(q) - y|`` measured afterwards, so what is reported is
+what the pose does, whatever a solver said. Orientation is left free. Measurements (speed,
+error, the SciPy alternative) are in benchmarks/README.md (``benchmarks/bench_ik.py``).
 """
 
 from __future__ import annotations
