@@ -59,13 +59,33 @@ def test_distance_to_a_table_under_the_base_is_the_gap_below_the_base(gen3):
 
 
 def test_moving_obstacle_is_checked_at_its_time(gen3):
-    t, q, _, _ = reach(Q0, Q0, n=1001)
+    t, q, _, _ = reach(Q0, Q0, n=2001, duration=2.0)
     top = gen3.tool_point(NUMPY, Q0)[0]
-    # a ball that starts 1 m above the raised arm's flange and comes down onto it at 1 m/s
-    ball = Moving(Sphere(top + [0, 0, 1.0], 0.04), [0, 0, -1.0])
+    # a ball that passes through the raised arm's flange at t = 1 s, sideways at 1 m/s
+    ball = Moving(Sphere(top + [0, -1.0, 0], 0.04), [0, 1.0, 0])
     report = check_motion(gen3, t, q, [ball])
-    assert report["penetrates"] and report["where"]["t"] == pytest.approx(1.0)
-    assert check_motion(gen3, t[:900], q[:900], [ball])["min_distance"] > 0
+    assert report["penetrates"] and report["where"]["t"] == pytest.approx(1.0, abs=0.06)
+    # a motion that ends before the ball arrives leaves the arm there, and the ball still hits it
+    early = check_motion(gen3, t[:900], q[:900], [ball])
+    assert early["penetrates"] and early["where"]["t"] == pytest.approx(1.0, abs=0.06)
+    assert early["held_until"] > 1.0
+
+
+def test_ball_that_reaches_the_resting_arm_after_the_motion_is_found(gen3):
+    t, q, _, _ = reach(Q0, Q1)
+    tool = gen3.tool_point(NUMPY, q[-1])[0]
+    # 0.5 m away from the tool at the end of the motion, arriving 2 s later
+    ball = Moving(Sphere(tool + [0.0, 0.5, 0.0], 0.03), [0.0, -0.25, 0.0])
+    report = check_motion(gen3, t, q, [ball])
+    assert report["penetrates"] and not report["ok"]
+    assert report["where"]["t"] > t[-1] + 0.5
+    assert report["held_until"] > report["where"]["t"]
+
+
+def test_arm_is_not_held_without_moving_obstacles(gen3):
+    t, q, _, _ = reach(Q0, Q1)
+    report = check_motion(gen3, t, q, [Box([1.5, 1.5, 0.2], [0.05, 0.05, 0.05])])
+    assert report["held_until"] == pytest.approx(t[-1])
 
 
 def test_joint_limit_violation_is_reported(gen3):

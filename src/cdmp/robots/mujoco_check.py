@@ -141,12 +141,63 @@ class Scene:
         for mocap, pos, velocity in self.moving:
             self.data.mocap_pos[mocap] = pos + velocity * t
 
-    def distances(self):
-        """Signed distance of every checked pair at the current ``data`` state, shape (n_pairs,)."""
+    def distances(self, pairs=None):
+        """Signed distance of every checked pair (or of the ``pairs`` indices) at the current
+        ``data`` state, shape (n_pairs,)."""
         import mujoco
 
         m, d = self.model, self.data
-        return np.array([mujoco.mj_geomDistance(m, d, g, h, self.distmax, None) for g, h in self.pairs])
+        chosen = self.pairs if pairs is None else [self.pairs[k] for k in pairs]
+        return np.array([mujoco.mj_geomDistance(m, d, g, h, self.distmax, None) for g, h in chosen])
+
+    def hold(self, q, t_end, max_samples=20000):
+        """The arm held at ``q`` after ``t_end`` while the moving obstacles go on: the times of the
+        hold and the distance of every pair there, shapes (N,), (N, n_pairs) (N = 0 without moving
+        obstacles).
+
+        A moving obstacle's centre travels the straight line ``p0 + v t``, so once it is farther
+        from the base than the held arm's reach plus its own bounding radius plus ``distmax``, and
+        receding, no pair can come within ``distmax`` again: the hold lasts until every moving
+        obstacle is there, sampled every millimetre of the fastest one's travel (the resolution of
+        a 1 kHz replay of an arm moving at 1 m/s). Only the moving obstacles' pairs change; the
+        others keep their value at ``t_end``.
+        """
+        m, d = self.model, self.data
+        self.pose(q, 0.0)
+        static = self.distances()
+        arm = sorted({g for g, _ in self.pairs[: self.n_obstacle_pairs]})
+        reach = max((np.linalg.norm(d.geom_xpos[g]) + m.geom_rbound[g] for g in arm), default=0.0)
+        until, speed, geoms = t_end, 0.0, set()
+        for mocap, _, v in self.moving:
+            body = int(np.flatnonzero(m.body_mocapid == mocap)[0])
+            for o in np.flatnonzero(m.geom_bodyid == body):
+                geoms.add(int(o))
+                vv = float(v @ v)
+                if vv == 0.0:
+                    continue
+                reach_o = reach + m.geom_rbound[o] + self.distmax
+                if m.geom_rbound[o] == 0.0:  # a plane has no bounding radius: it never leaves
+                    reach_o = np.inf
+                p0 = d.geom_xpos[o]  # at t = 0
+                t_near = -float(p0 @ v) / vv
+                gap = float(np.linalg.norm(p0 + v * t_near))
+                if gap < reach_o:
+                    until = max(until, t_near + np.sqrt(reach_o**2 - gap**2) / np.sqrt(vv))
+                speed = max(speed, np.sqrt(vv))
+        if until <= t_end:
+            return np.empty(0), np.empty((0, len(self.pairs)))
+        n = (
+            int(min(max_samples, np.ceil((until - t_end) * speed / 1e-3)))
+            if np.isfinite(until)
+            else max_samples
+        )
+        times = t_end + (np.arange(1, n + 1) / n) * (min(until, t_end + 3600.0) - t_end)
+        changing = [k for k, (g, h) in enumerate(self.pairs) if g in geoms or h in geoms]
+        dist = np.tile(static, (n, 1))
+        for i, tk in enumerate(times):
+            self.pose(q, tk)
+            dist[i, changing] = self.distances(changing)
+        return times, dist
 
     def pose(self, q, t):
         import mujoco
@@ -203,7 +254,9 @@ def check_motion(robot, t, q, obstacles=(), rate=1000.0, distmax=0.1):
         ``min_distance`` (m; every checked pair, capped at ``distmax``), ``where`` (t, geom
         names), ``min_obstacle_distance``, ``min_self_distance``, ``joint_limit_violation`` (rad,
         0 if none) and ``joint_limit_where`` (t, joint), ``penetrates``, ``ok``, ``rate_hz``,
-        ``n_samples``, ``n_pairs``.
+        ``n_samples``, ``n_pairs``, and ``held_until`` (s): with moving obstacles the arm is then
+        held at its last pose until none of them can come within ``distmax`` of it
+        (:meth:`Scene.hold`), since a robot that runs the motion stays there.
     """
     scene = Scene(robot, obstacles, distmax)
     tf, qf = resample(t, q, rate)
@@ -213,7 +266,8 @@ def check_motion(robot, t, q, obstacles=(), rate=1000.0, distmax=0.1):
         dist[n] = scene.distances()
     over = np.maximum(qf - robot.upper, robot.lower - qf)
     n, j = np.unravel_index(np.argmax(over), over.shape)
-    out = _summary(scene, tf, dist)
+    t_hold, d_hold = scene.hold(qf[-1], tf[-1])
+    out = _summary(scene, np.concatenate([tf, t_hold]), np.concatenate([dist, d_hold]))
     violation = max(0.0, float(over[n, j]))
     out.update(
         joint_limit_violation=violation,
@@ -222,6 +276,7 @@ def check_motion(robot, t, q, obstacles=(), rate=1000.0, distmax=0.1):
         ok=out["min_distance"] >= 0 and violation == 0,
         rate_hz=float(1.0 / np.max(np.diff(tf))) if len(tf) > 1 else float("inf"),
         n_samples=len(tf),
+        held_until=float(t_hold[-1]) if len(t_hold) else float(tf[-1]),
         n_pairs=len(scene.pairs),
         distmax=scene.distmax,
     )
@@ -360,6 +415,7 @@ def check_plan(robot, world, t, q, qd, qdd):
         "joint_limit_violation",
         "joint_limit_where",
         "rate_hz",
+        "held_until",
         "n_pairs",
         "distmax",
     )
