@@ -280,6 +280,21 @@ def test_each_solve_uses_the_nlp_sized_for_its_points_and_keeps_the_others(line3
     assert planner._nlps.capacity == large and planner._nlps.oracle is oracle  # kept, not rebuilt
 
 
+def test_a_new_planner_of_the_same_structure_shares_the_nlps_and_another_structure_gets_its_own(line3d):
+    safe = SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])
+    first = Planner(Problem(line3d, safe))
+    alone = first.solve()
+    assert alone.certified
+    moved = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.48, 0.01, 0.04], 0.1)])))
+    assert moved.solve().certified and moved._nlps._built is first._nlps._built
+    bounded = Planner(Problem(line3d, safe, epsilon=0.2))
+    assert bounded._nlps._built is not first._nlps._built
+    assert bounded.solve().certified
+    # the NLP the others used in between is given the first planner's own points again
+    again = first.solve(warm=False)
+    assert again.certified and again.solver["cost"] == pytest.approx(alone.solver["cost"])
+
+
 def test_a_demonstration_that_holds_still_dodges_a_ball_sweeping_through_it():
     # start = goal: the motion's own size is zero, so the ball's radius is the length unit (the
     # goal tolerance, the tightening and the solver's units); with 1e-9 nothing could move

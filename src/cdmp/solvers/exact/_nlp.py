@@ -17,6 +17,9 @@ from ._oracle import _Oracle
 _TIGHT = 0.995
 """Factor on the deviation bound, the limits and the target tolerances where the NLP imposes them:
 the dense check and :meth:`Problem.violations` accept them up to the bound itself."""
+_SHARED = RecentCache(8)
+"""The point function and the NLPs by capacity of each problem structure (:func:`structure_key`),
+shared by the planners of a process: a new planner of a known structure builds nothing."""
 ZETA_BOUND = 20.0
 """Bound on every entry of ``zeta``, in units of :func:`zeta_unit`: solutions of the experiments
 stay below 1, and without a bound a start whose linearisation is poor (the nominal motion through
@@ -110,6 +113,15 @@ def target_function(d):
     return ca.Function("target", [y, q], [1 - ca.sumsqr(y - q[:d]) / q[d] ** 2])
 
 
+def structure_key(problem):
+    """What the point function and the NLPs' solvers are made of besides their inputs (the safe
+    set's structure, the sizes, the deviation bound and the limits, the unit of ``zeta``): equal
+    for problems whose NLPs are the same."""
+    pr, lim = problem, problem.limits
+    bounds = tuple(None if b is None else b.tobytes() for b in (lim.max_speed, lim.max_acceleration))
+    return (pr.safe_set.structure(), pr.dmp.weights.shape, pr.epsilon, bounds, len(pr.via_points), zeta_unit(pr))
+
+
 def targets(problem):
     """Points the motion must pass within a tolerance: the via points, and the goal at ``t_end``,
     where the certificate checks it (with large perturbations, slow gains or large weights the DMP
@@ -187,11 +199,13 @@ class NLPs:
         """``time.perf_counter()`` at which the solve in progress stops, and how a run it stops ends."""
 
     def _impose(self, kept):
-        self._point = point_function(
-            self.problem, self.problem.safe_set.casadi_function(kept) if kept is not None else None
-        )
+        def make():
+            h = self.problem.safe_set.casadi_function(kept) if kept is not None else None
+            return point_function(self.problem, h), RecentCache(KEPT_NLPS)
+
+        # an arm's imposed terms change from task to task: its NLPs are its planner's own
+        self._point, self._built = make() if kept is not None else _SHARED.get(structure_key(self.problem), make)
         self.n_c = self._point.size1_out(0)
-        self._built = RecentCache(KEPT_NLPS)
 
     def widen(self, task, Z):
         """Impose, besides the terms imposed, those within :data:`TERM_REACH` along the motion
