@@ -2,11 +2,12 @@
 what one process computes the next reads back unchanged, a broken or unwritable cache is passed
 by, an empty CDMP_CACHE turns it off."""
 
+import casadi as ca
 import numpy as np
 import pytest
 
 from cdmp import DMP
-from cdmp._cache import RecentCache, cached
+from cdmp._cache import RecentCache, cached, cached_functions
 from cdmp.dmp import Responses
 
 
@@ -92,3 +93,39 @@ def test_sensitivities_of_every_duration_share_one_cache_entry_rescaled_from_tau
             a, b = getattr(got, name), getattr(want, name)
             assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max(), name
     assert len(list(cache.iterdir())) == 1
+
+
+def squares_and_sines():
+    x = ca.SX.sym("x", 2)
+    return [ca.Function("square", [x], [x * x]), ca.Function("sine", [x], [ca.sin(x)])]
+
+
+def test_cached_casadi_functions_are_made_once_and_read_back_computing_the_same(cache):
+    made = []
+
+    def make():
+        made.append(1)
+        return squares_and_sines()
+
+    first = cached_functions(b"key", make, ("shapes.py",))
+    again = cached_functions(b"key", make, ("shapes.py",))
+    assert len(made) == 1 and [f.name() for f in again] == ["square", "sine"]
+    x = np.array([0.3, -1.7])
+    for f, g in zip(first, again):
+        assert np.array_equal(np.asarray(f(x)), np.asarray(g(x)))
+
+
+def test_functions_made_by_other_code_are_not_read_back(cache):
+    cached_functions(b"key", squares_and_sines, ("shapes.py",))
+    made = []
+    cached_functions(b"key", lambda: made.append(1) or squares_and_sines(), ("safe_set.py",))
+    assert made == [1]
+
+
+def test_a_corrupt_functions_file_is_made_again(cache):
+    cached_functions(b"key", squares_and_sines, ("shapes.py",))
+    (path,) = cache.iterdir()
+    np.save(path, np.frombuffer(b"not a casadi function", dtype=np.uint8))
+    made = []
+    functions = cached_functions(b"key", lambda: made.append(1) or squares_and_sines(), ("shapes.py",))
+    assert made == [1] and float(functions[0](3.0)[0]) == 9.0

@@ -2,17 +2,20 @@
 the least recently used dropped first), and arrays kept on disk for every process
 (:func:`cached`).
 
-The one on disk is for arrays that depend only on a DMP's structure. ``cdmp solve`` runs in a new
+The one on disk is for what depends only on a problem's structure. ``cdmp solve`` runs in a new
 process each time, and the sensitivities of a DMP (its responses to each weight on the dense grid)
 were computed afresh in each: about a quarter of a simple solve. They depend only on the gains,
 ``tau``, the basis and the grid, so they are kept in the user's cache folder, one ``.npy`` file per
 structure, named by a hash of that structure and of the code that computes them (``dmp.py``): a
-new version of cdmp never reads an old version's files. A wrong or stale file could only mislead a
-solver, never a certificate, which integrates the motion itself.
+new version of cdmp never reads an old version's files. The exact method's CasADi functions of one
+constraint point and their derivatives, which depend only on the safe set's shapes and the bounds
+asked, are kept the same way (:func:`cached_functions`), serialized. A wrong or stale file could
+only mislead a solver, never a certificate, which integrates the motion and evaluates ``h`` itself.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import tempfile
@@ -62,27 +65,30 @@ def folder():
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cdmp"
 
 
-def _version():
-    return hashlib.sha256(FORMAT + (Path(__file__).parent / "dmp.py").read_bytes()).digest()
+@functools.lru_cache(maxsize=8)
+def _version(code):
+    """A digest of the modules ``code`` (paths in the package), read once per process."""
+    version = hashlib.sha256(FORMAT)
+    for name in code:
+        version.update((Path(__file__).parent / name).read_bytes())
+    return version.digest()
 
 
-def cached(key, compute):
-    """The array ``compute()``, read from the cache if a process saved it under ``key`` (bytes)
-    before, else computed and saved (written to a temporary file, then renamed: a reader never
-    sees a partial file). A cache that cannot be read or written is passed by."""
+def _path(key, code):
+    """The file of ``key`` made by the modules ``code``, or ``None`` without a cache."""
     base = folder()
     if base is None:
-        return compute()
-    path = base / f"{hashlib.sha256(_version() + key).hexdigest()[:40]}.npy"
-    try:
-        return np.load(path)
-    except (OSError, ValueError, EOFError):
-        pass
-    value = compute()
+        return None
+    return base / f"{hashlib.sha256(_version(tuple(code)) + key).hexdigest()[:40]}.npy"
+
+
+def _save(path, value):
+    """Write the array (to a temporary file, then renamed: a reader never sees a partial file);
+    a cache that cannot be written is passed by."""
     tmp = None
     try:
-        base.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=base, suffix=".tmp")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
             np.save(f, value)
         os.replace(tmp, path)
@@ -92,4 +98,39 @@ def cached(key, compute):
     finally:
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)
+
+
+def cached(key, compute, code=("dmp.py",)):
+    """The array ``compute()``, read from the cache if a process saved it under ``key`` (bytes)
+    before, else computed and saved; ``code`` are the modules (paths in the package) that
+    compute it, whose every change makes a new entry. A cache that cannot be read or written is
+    passed by."""
+    path = _path(key, code)
+    if path is None:
+        return compute()
+    try:
+        return np.load(path)
+    except (OSError, ValueError, EOFError):
+        pass
+    value = compute()
+    _save(path, value)
     return value
+
+
+def cached_functions(key, make, code):
+    """The CasADi functions ``make()`` (a list), read back from their serialized form if a
+    process saved them under ``key`` (bytes) with the same modules ``code`` and CasADi version,
+    else made and saved; like :func:`cached`."""
+    import casadi as ca
+
+    path = _path(key + ca.__version__.encode(), code)
+    if path is not None:
+        try:
+            text = np.load(path).tobytes().decode()
+            return [ca.Function.deserialize(s) for s in text.split("\0")]
+        except (OSError, ValueError, EOFError, RuntimeError, UnicodeDecodeError):
+            pass
+    functions = make()
+    if path is not None:
+        _save(path, np.frombuffer("\0".join(f.serialize() for f in functions).encode(), dtype=np.uint8))
+    return functions
