@@ -295,6 +295,20 @@ def test_a_new_planner_of_the_same_structure_shares_the_nlps_and_another_structu
     assert again.certified and again.solver["cost"] == pytest.approx(alone.solver["cost"])
 
 
+def test_a_solve_from_the_point_functions_read_back_from_disk_equals_one_that_made_them(line3d, monkeypatch):
+    from cdmp.solvers.exact import _nlp, _oracle
+
+    problem = Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1), Box([0.8, 0.2, 0], [0.05] * 3)]))
+    made = Planner(problem).solve()
+    # a new process: nothing in memory, the functions on disk
+    monkeypatch.setattr(_nlp, "_SHARED", _nlp.RecentCache(8))
+    monkeypatch.setattr(_oracle, "_DERIVED", _oracle.RecentCache(16))
+    monkeypatch.setattr(_nlp, "point_function", None)  # reading back must not build them
+    read = Planner(problem).solve()
+    assert made.certified and read.certified
+    assert np.array_equal(made.zeta, read.zeta)
+
+
 def test_a_demonstration_that_holds_still_dodges_a_ball_sweeping_through_it():
     # start = goal: the motion's own size is zero, so the ball's radius is the length unit (the
     # goal tolerance, the tightening and the solver's units); with 1e-9 nothing could move

@@ -9,10 +9,10 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from ..._cache import RecentCache
+from ..._cache import RecentCache, cached_functions
 from ...problem import ViaPoint
 from .._status import Outcome, SolverStatus, status_of
-from ._oracle import _Oracle
+from ._oracle import _Oracle, differentiated
 
 _TIGHT = 0.995
 """Factor on the deviation bound, the limits and the target tolerances where the NLP imposes them:
@@ -113,13 +113,50 @@ def target_function(d):
     return ca.Function("target", [y, q], [1 - ca.sumsqr(y - q[:d]) / q[d] ** 2])
 
 
-def structure_key(problem):
-    """What the point function and the NLPs' solvers are made of besides their inputs (the safe
-    set's structure, the sizes, the deviation bound and the limits, the unit of ``zeta``): equal
-    for problems whose NLPs are the same."""
+_CODE = ("shapes.py", "safe_set.py", "solvers/exact/_nlp.py", "solvers/exact/_oracle.py")
+"""The modules that make the point function and its derivatives (their cache key on disk)."""
+
+
+def point_key(problem):
+    """What :func:`point_function` is made of besides its inputs: the safe set's structure, the
+    dimension, the deviation bound and the limits."""
     pr, lim = problem, problem.limits
     bounds = tuple(None if b is None else b.tobytes() for b in (lim.max_speed, lim.max_acceleration))
-    return (pr.safe_set.structure(), pr.dmp.weights.shape, pr.epsilon, bounds, len(pr.via_points), zeta_unit(pr))
+    return (type(pr.safe_set).__name__, pr.safe_set.structure(), pr.dmp.n_dims, pr.epsilon, bounds)
+
+
+def structure_key(problem):
+    """What the NLPs and their solvers are made of besides their inputs: :func:`point_key`, the
+    number of unknowns and targets, and the unit of ``zeta``."""
+    pr = problem
+    return (point_key(pr), pr.dmp.n_basis, len(pr.via_points), zeta_unit(pr))
+
+
+def known_target_function(d):
+    """:func:`target_function` with its derivatives, like :func:`known_point_function`."""
+
+    def make():
+        target = target_function(d)
+        return [target, *differentiated(target)]
+
+    target, *derived = cached_functions(f"target {d}".encode(), make, _CODE)
+    differentiated(target, derived)
+    return target
+
+
+def known_point_function(problem):
+    """:func:`point_function` of a problem's whole safe set with its derivatives
+    (:func:`differentiated`), read from the cache on disk when a process made them for the same
+    :func:`point_key` before (in a new process, building and differentiating them took most of
+    the NLP's build)."""
+
+    def make():
+        point = point_function(problem)
+        return [point, *differentiated(point)]
+
+    point, *derived = cached_functions(repr(point_key(problem)).encode(), make, _CODE)
+    differentiated(point, derived)
+    return point
 
 
 def targets(problem):
@@ -192,7 +229,7 @@ class NLPs:
         every term (a safe set without terms to choose)."""
         if hasattr(problem.safe_set, "terms_near") and y is not None:
             self.kept = problem.safe_set.terms_near(y[::TERM_STRIDE], t[::TERM_STRIDE], TERM_REACH)
-        self._target = target_function(problem.dmp.n_dims)
+        self._target = known_target_function(problem.dmp.n_dims)
         self.capacity, self.oracle, self._current = 0, None, None
         self._impose(self.kept)
         self.deadline, self.time_out = np.inf, None
@@ -200,8 +237,9 @@ class NLPs:
 
     def _impose(self, kept):
         def make():
-            h = self.problem.safe_set.casadi_function(kept) if kept is not None else None
-            return point_function(self.problem, h), RecentCache(KEPT_NLPS)
+            if kept is None:
+                return known_point_function(self.problem), RecentCache(KEPT_NLPS)
+            return point_function(self.problem, self.problem.safe_set.casadi_function(kept)), RecentCache(KEPT_NLPS)
 
         # an arm's imposed terms change from task to task: its NLPs are its planner's own
         self._point, self._built = make() if kept is not None else _SHARED.get(structure_key(self.problem), make)

@@ -242,10 +242,10 @@ class _Oracle:
             return (V * np.maximum(lam, floor)) @ V.T
 
 
-def _derivatives(fun, n, n_second):
-    """``fun(u, *args) -> c`` with dense outputs: the first derivatives, ``(c, dc/du)``, mapped
-    over ``n`` points, and the second, the Hessian in ``u`` of ``lam . c`` (``lam`` an extra
-    input), over ``n_second``. Differentiated once per function (:data:`_DERIVED`)."""
+def differentiated(fun, derived=None):
+    """``fun(u, *args) -> c`` with dense outputs: its first derivatives, ``(c, dc/du)``, and its
+    second, the Hessian in ``u`` of ``lam . c`` (``lam`` an extra input); differentiated once
+    per function (:data:`_DERIVED`), or ``derived`` taken as them (read from the cache on disk)."""
 
     def differentiate():
         args = [ca.SX.sym(f"a{i}", fun.sparsity_in(i)) for i in range(fun.n_in())]
@@ -257,5 +257,11 @@ def _derivatives(fun, n, n_second):
         )
         return first, second
 
-    first, second = _DERIVED.get(fun.serialize(), differentiate)
+    return _DERIVED.get(fun.serialize(), (lambda: tuple(derived)) if derived else differentiate)
+
+
+def _derivatives(fun, n, n_second):
+    """The :func:`differentiated` functions of ``fun``, the first mapped over ``n`` points, the
+    second over ``n_second``."""
+    first, second = differentiated(fun)
     return first.map(n), second.map(n_second)
