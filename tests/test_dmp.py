@@ -96,6 +96,23 @@ def test_rollout_over_3_tau_takes_3_samples_per_tau_steps_for_any_tau(dmp_2d, ta
     assert len(t) == 6001
 
 
+@pytest.mark.parametrize("tau", [0.7, 1.3, 2.9])
+def test_a_rollout_after_one_on_a_grid_twice_as_fine_reuses_its_basis_and_equals_one_alone(dmp_3d, tau, monkeypatch):
+    from cdmp import dmp as dmp_module
+
+    dmp = dmp_3d.with_task(tau=tau)
+    monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
+    alone = dmp.rollout(3 * tau, 1000)
+    monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
+    dmp.rollout(3 * tau, 2000)
+    computed = []
+    monkeypatch.setattr(dmp_module, "forcing_features", lambda *a: computed.append(1) or forcing_features(*a))
+    after = dmp.rollout(3 * tau, 1000)
+    assert computed == []
+    for a, b in zip(alone, after):
+        assert np.array_equal(a, b)
+
+
 def test_rollout_acceleration_is_the_derivative_of_its_velocity(dmp_3d):
     t, y, yd, ydd = dmp_3d.rollout(samples_per_tau=4000)
     central = (yd[2:] - yd[:-2]) / (t[2:] - t[:-2])[:, None]

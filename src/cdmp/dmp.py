@@ -479,14 +479,21 @@ class DMP:
         return dt, n_steps
 
     def _features_half_steps(self, dt, n_steps):
+        basis = (self.alpha_s, self.tau, self.centers.tobytes(), self.widths.tobytes())
+        finer = basis + (dt / 2, 2 * n_steps)
+
         def make():
-            th = np.arange(2 * n_steps + 1) * (dt / 2)
-            X = forcing_features(phase(th, self.alpha_s, self.tau), self.centers, self.widths)
+            if finer in _FEATURES:
+                # the same times, every other one, to the last bit (halving dt is exact): the
+                # certificate's coarse grid after its fine one
+                X = np.ascontiguousarray(_FEATURES.get(finer, None)[::2])
+            else:
+                th = np.arange(2 * n_steps + 1) * (dt / 2)
+                X = forcing_features(phase(th, self.alpha_s, self.tau), self.centers, self.widths)
             X.flags.writeable = False
             return X
 
-        key = (self.alpha_s, self.tau, self.centers.tobytes(), self.widths.tobytes(), dt, n_steps)
-        return _FEATURES.get(key, make)
+        return _FEATURES.get(basis + (dt, n_steps), make)
 
     def rollout(self, t_end=None, samples_per_tau=1000, yd0=None, acceleration=True):
         """Integrate the DMP from rest (or ``yd0``) at ``y0`` on ``[0, t_end]``.
