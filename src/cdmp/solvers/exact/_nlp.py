@@ -3,6 +3,7 @@ and NLPs with room for a number of constraint points, built on first use and kep
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -132,8 +133,10 @@ def structure_key(problem):
     return (point_key(pr), pr.dmp.n_basis, len(pr.via_points), zeta_unit(pr))
 
 
+@functools.lru_cache(maxsize=4)
 def known_target_function(d):
-    """:func:`target_function` with its derivatives, like :func:`known_point_function`."""
+    """:func:`target_function` with its derivatives, like :func:`known_point_function`; once per
+    process."""
 
     def make():
         target = target_function(d)
