@@ -311,7 +311,8 @@ def _smallest_clearing(safe, y, t, u, amplitudes, level, stride=8):
 
 
 def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
-    """Initial guesses for ``zeta``: zero (the nominal motion), then detours.
+    """Initial guesses for ``zeta``: zero (the nominal motion), then detours, each made only when
+    the one before has been taken (a solve usually needs the first one or two).
 
     Parameters
     ----------
@@ -324,33 +325,37 @@ def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
     h : array, shape (n,), optional
         Its ``h`` there, if already at hand.
 
-    Returns
-    -------
-    list of array, shape (n_basis, d)
+    Yields
+    ------
+    array, shape (n_basis, d)
         The first is zero. Detours exist only if the nominal motion violates the tightened safe
         set; each displaces the nominal motion, around its worst violation, by ``a u b(t)``: ``u``
         perpendicular to the motion, ``a`` the smallest amplitude on a grid that clears the
         violated stretch, ``b`` a smooth window over that stretch; ``zeta`` is its least-squares
-        fit through the sensitivities.
+        fit through the sensitivities. They come in the order of ``a``, smallest first.
     """
     dmp, safe = problem.dmp, problem.safe_set
     R = responses
-    guesses = [np.zeros_like(dmp.weights)]
+    yield np.zeros_like(dmp.weights)
     worst = _worst_violation(problem, R, nominal, h)
     if worst is None:
-        return guesses
+        return
     y_nom, v_nom, j, a_idx, b_idx, grad = worst
     window = slice(a_idx, b_idx + 1)
     amplitudes = problem.scale * np.geomspace(0.01, 3.0, 40)
-    ramp = max(0.1 * dmp.tau, 0.5 * (R.t[b_idx] - R.t[a_idx]))
-    A = R.Phi
-    AtA = A.T @ A + 1e-9 * np.trace(A.T @ A) / A.shape[1] * np.eye(A.shape[1])
     candidates = []
     for u in _perpendicular_directions(v_nom[j], grad):
         a = _smallest_clearing(safe, y_nom[window], R.t[window], u, amplitudes, 4 * problem.delta)
         if a is not None:
             candidates.append((a, u))
+    if not candidates:
+        return
+    ramp = max(0.1 * dmp.tau, 0.5 * (R.t[b_idx] - R.t[a_idx]))
+    b = _smooth_window(R.t, R.t[a_idx], R.t[b_idx], ramp)
+    A = R.Phi
+    AtA = A.T @ A
+    AtA += 1e-9 * np.trace(AtA) / A.shape[1] * np.eye(A.shape[1])
+    Atb = A.T @ b  # the fit of b(t) a u is (A^T A)^-1 A^T b times a u
+    fit = np.linalg.solve(AtA, Atb)
     for a, u in sorted(candidates, key=lambda c: c[0])[:max_detours]:
-        D = _smooth_window(R.t, R.t[a_idx], R.t[b_idx], ramp)[:, None] * (1.2 * a * u)
-        guesses.append(np.linalg.solve(AtA, A.T @ (-D)))
-    return guesses
+        yield -np.outer(fit, 1.2 * a * u)

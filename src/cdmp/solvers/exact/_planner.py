@@ -174,7 +174,8 @@ class Planner:
                 max_detours=self.max_starts - 1,
                 nominal=task.nominal,
                 h=task.nominal_check[1],
-            )[1:]
+            )
+            next(guesses)  # the nominal motion, a start of its own
             yield from (Start(f"detour {i}", g) for i, g in enumerate(guesses, 1))
 
         def fresh():
