@@ -232,14 +232,26 @@ def _second_order(a, v):
     return _first_order(np.conj(root), _first_order(root, v)).real
 
 
+_POWERS = RecentCache(16)
+"""``lam^-k`` and ``lam^k`` by ``(lam, n)`` (:func:`_powers`): every roll-out on one grid needs the
+same ones, and they cost a third of a recurrence."""
+
+
+def _powers(lam, n):
+    """``lam^-k`` and ``lam^k`` for ``k = 0 .. n - 1``, read-only; shapes (n,)."""
+    k = np.arange(n, dtype=float)
+    up, down = lam**-k, lam**k
+    up.flags.writeable = down.flags.writeable = False
+    return up, down
+
+
 def _first_order(lam, v):
     """``y_k = lam y_(k-1) + v_k`` along the last axis of ``v`` (``y_(-1) = 0``), as
     ``y_k = lam^k sum_(j <= k) lam^-j v_j``: a cumulative sum, per chunk of
     :data:`CHUNK_EXPONENT`, the state carried from one chunk to the next; shape of ``v``."""
     n, r = v.shape[-1], abs(lam)
     chunk = n if r >= 1 else max(1, int(CHUNK_EXPONENT / -np.log(r))) if r > 0 else 1
-    k = np.arange(min(chunk, n), dtype=float)
-    up, down = lam**-k, lam**k
+    up, down = _POWERS.get((lam, min(chunk, n)), lambda: _powers(lam, min(chunk, n)))
     y = np.empty(v.shape, dtype=np.result_type(v, lam))
     for start in range(0, n, chunk):
         m = min(chunk, n - start)
