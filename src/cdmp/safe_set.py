@@ -172,7 +172,8 @@ class SafeSet:
         array, shape (n,)
         """
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        return self._formula(NUMPY, [X[:, i] for i in range(self.dim)], t, self.params()) + 0 * X[:, 0]
+        h = self._formula(NUMPY, [X[:, i] for i in range(self.dim)], t, self.params())
+        return h if np.shape(h) == (len(X),) else np.broadcast_to(h, len(X)).copy()
 
     def casadi_function(self):
         """CasADi function ``(x (d,), t, p (n_params,)) -> (h, dh/dx (d,), dh/dt)``, built once."""

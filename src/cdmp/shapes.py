@@ -43,11 +43,17 @@ CASADI = Namespace(ca.sqrt, ca.fmax, ca.fmin, ca.fabs, 1e-7)
 
 def dot(a, b):
     """Inner product of two coordinate lists."""
-    return sum(ai * bi for ai, bi in zip(a, b))
+    products = [ai * bi for ai, bi in zip(a, b)]
+    out = products[0]
+    for p in products[1:]:
+        out = out + p
+    return out
 
 
 def norm(ns, v):
     """Euclidean norm of a coordinate list (smoothed at 0 in the CasADi namespace)."""
+    if not ns.eps:  # numpy: exact, and two passes over the points fewer
+        return ns.sqrt(dot(v, v))
     return ns.sqrt(dot(v, v) + ns.eps**2) - ns.eps
 
 
