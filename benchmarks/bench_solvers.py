@@ -30,12 +30,19 @@ SCENES = {"wall hop": HERE / "wall.yaml", "sphere on path": HERE / "fidelity.yam
 
 
 def median_run(run, repeat):
-    """Median timing and the last result of ``repeat`` runs after a warm-up."""
+    """Median timing and the last result of ``repeat`` runs after a warm-up, and every run's
+    ``total_s``."""
     run()
     results = [run() for _ in range(repeat)]
     keys = ("build_s", "solve_s", "certify_s", "total_s")
     timing = {k: statistics.median(r.timing[k] for r in results) for k in keys}
-    return timing, results[-1]
+    return timing, results[-1], [r.timing["total_s"] for r in results]
+
+
+def spread(seconds):
+    """``median | p90 | worst`` of durations in seconds, as table cells in ms."""
+    ms = np.asarray(seconds) * 1e3
+    return f"{np.median(ms):.1f} | {np.percentile(ms, 90):.1f} | {ms.max():.1f}"
 
 
 def row(scene, method, timing, r):
@@ -53,22 +60,27 @@ def compare(repeat, quick):
         "certified | min h |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|")
-    ratios = {}
+    ratios, spreads = {}, {}
     for scene, path in SCENES.items():
         problem = load_scenario(path).problem
         totals = {}
         for n in (10, 50) if quick else (10, 25, 50, 100, 200):
-            timing, r = median_run(
+            timing, r, _ = median_run(
                 lambda problem=problem, n=n: collocation.solve(problem, n_points=n), repeat
             )
             totals[n] = timing["total_s"]
             print(row(scene, f"collocation n={n}", timing, r))
-        timing, r = median_run(lambda problem=problem: exact.solve(problem), repeat)
+        # the exact method is cheap: more runs, for its 90th percentile
+        timing, r, spreads[scene] = median_run(lambda problem=problem: exact.solve(problem), 4 * repeat)
         print(row(scene, "exact", timing, r))
         ratios[scene] = totals[50] / timing["total_s"]
     print()
     for scene, q in ratios.items():
         print(f"{scene}: collocation n=50 total / exact total = {q:.1f}x")
+    print("\n| scene | exact in one process: median ms | p90 ms | worst ms |")
+    print("|---|---|---|---|")
+    for scene, totals in spreads.items():
+        print(f"| {scene} | {spread(totals)} |")
 
 
 def scaling(repeat, quick):
@@ -78,7 +90,7 @@ def scaling(repeat, quick):
     print("|---|---|---|---|")
     times = []
     for n in counts:
-        timing, r = median_run(lambda n=n: exact.solve(problem, n_points=n), repeat)
+        timing, r, _ = median_run(lambda n=n: exact.solve(problem, n_points=n), repeat)
         times.append(timing["total_s"])
         print(
             f"| {r.solver['n_points']} | {timing['total_s'] * 1e3:.1f} | "
@@ -92,29 +104,31 @@ def fresh_processes(repeat):
     """``cdmp solve`` in a new process per run, as a user (or a checker) calls it: the result's
     ``timing.total_s`` then also carries each process's first-call costs (no sensitivities cached,
     nothing warmed up)."""
-    print("\n| scene | new process per run: collocation n=50 total ms | exact total ms | ratio |")
-    print("|---|---|---|---|")
+    print(
+        "\n| scene | new process per run: collocation n=50 total ms | exact total ms: median | p90 | "
+        "worst | ratio of medians |"
+    )
+    print("|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "result.json"
         for scene, path in SCENES.items():
-            totals = {}
+            runs = {}
             for method in (["--method", "collocation", "--points", "50"], ["--method", "exact"]):
-                runs = []
+                runs[method[1]] = []
                 for _ in range(repeat):
                     subprocess.run(
                         ["cdmp", "solve", str(path), "--out", str(out), *method],
                         check=False,
                         capture_output=True,
                     )
-                    runs.append(json.loads(out.read_text())["timing"]["total_s"])
-                totals[method[1]] = statistics.median(runs)
-            c, e = totals["collocation"], totals["exact"]
-            print(f"| {scene} | {c * 1e3:.1f} | {e * 1e3:.1f} | {c / e:.1f}x |")
+                    runs[method[1]].append(json.loads(out.read_text())["timing"]["total_s"])
+            c, e = statistics.median(runs["collocation"]), statistics.median(runs["exact"])
+            print(f"| {scene} | {c * 1e3:.1f} | {spread(runs['exact'])} | {c / e:.1f}x |")
 
 
 def replanning(repeat):
-    print("\n| scene | re-plan after a 5 cm goal shift: median ms | max ms | certified |")
-    print("|---|---|---|---|")
+    print("\n| scene | re-plan after a 5 cm goal shift: median ms | p90 ms | worst ms | certified |")
+    print("|---|---|---|---|---|")
     for scene, path in SCENES.items():
         problem = load_scenario(path).problem
         planner = exact.Planner(problem)
@@ -128,7 +142,7 @@ def replanning(repeat):
             r = planner.solve(goal=goal + shift)
             times.append(time.perf_counter() - t0)
             ok &= r.certified
-        print(f"| {scene} | {statistics.median(times) * 1e3:.1f} | {max(times) * 1e3:.1f} | {ok} |")
+        print(f"| {scene} | {spread(times)} | {ok} |")
 
 
 def main():
