@@ -1,6 +1,7 @@
 """The exact (condensed) solver: end-to-end scenes, limits, re-planning, and no false certificate."""
 
 import itertools
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -289,6 +290,9 @@ def test_a_new_planner_of_the_same_structure_shares_the_nlps_and_another_structu
     assert moved.solve().certified and moved._nlps._built is first._nlps._built
     bounded = Planner(Problem(line3d, safe, epsilon=0.2))
     assert bounded._nlps._built is not first._nlps._built
+    with ThreadPoolExecutor(1) as pool:  # an NLP holds the data of the solve in progress
+        elsewhere = pool.submit(Planner, Problem(line3d, safe)).result()
+    assert elsewhere._nlps._built is not first._nlps._built
     assert bounded.solve().certified
     # the NLP the others used in between is given the first planner's own points again
     again = first.solve(warm=False)

@@ -4,6 +4,7 @@ and NLPs with room for a number of constraint points, built on first use and kep
 from __future__ import annotations
 
 import functools
+import threading
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -20,7 +21,7 @@ _TIGHT = 0.995
 the dense check and :meth:`Problem.violations` accept them up to the bound itself."""
 _SHARED = RecentCache(8)
 """The point function and the NLPs by capacity of each problem structure (:func:`structure_key`),
-shared by the planners of a process: a new planner of a known structure builds nothing."""
+shared by the planners of a thread: a new planner of a known structure builds nothing."""
 ZETA_BOUND = 20.0
 """Bound on every entry of ``zeta``, in units of :func:`zeta_unit`: solutions of the experiments
 stay below 1, and without a bound a start whose linearisation is poor (the nominal motion through
@@ -244,8 +245,10 @@ class NLPs:
                 return known_point_function(self.problem), RecentCache(KEPT_NLPS)
             return point_function(self.problem, self.problem.safe_set.casadi_function(kept)), RecentCache(KEPT_NLPS)
 
-        # an arm's imposed terms change from task to task: its NLPs are its planner's own
-        self._point, self._built = make() if kept is not None else _SHARED.get(structure_key(self.problem), make)
+        # an arm's imposed terms change from task to task: its NLPs are its planner's own; the
+        # others are shared within a thread (an NLP holds the data of the solve in progress)
+        shared = (threading.get_ident(), structure_key(self.problem))
+        self._point, self._built = make() if kept is not None else _SHARED.get(shared, make)
         self.n_c = self._point.size1_out(0)
 
     def widen(self, task, Z):
