@@ -243,12 +243,15 @@ class NLPs:
         def make():
             if kept is None:
                 return known_point_function(self.problem), RecentCache(KEPT_NLPS)
-            return point_function(self.problem, self.problem.safe_set.casadi_function(kept)), RecentCache(KEPT_NLPS)
+            h = self.problem.safe_set.casadi_function(kept)
+            return point_function(self.problem, h), RecentCache(KEPT_NLPS)
 
         # an arm's imposed terms change from task to task: its NLPs are its planner's own; the
         # others are shared within a thread (an NLP holds the data of the solve in progress)
-        shared = (threading.get_ident(), structure_key(self.problem))
-        self._point, self._built = make() if kept is not None else _SHARED.get(shared, make)
+        if kept is not None:
+            self._point, self._built = make()
+        else:
+            self._point, self._built = _SHARED.get((threading.get_ident(), structure_key(self.problem)), make)
         self.n_c = self._point.size1_out(0)
 
     def widen(self, task, Z):
