@@ -1,6 +1,7 @@
 """The exact (condensed) solver: end-to-end scenes, limits, re-planning, and no false certificate."""
 
 import itertools
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -278,6 +279,38 @@ def test_each_solve_uses_the_nlp_sized_for_its_points_and_keeps_the_others(line3
     assert planner._nlps.capacity >= again.solver["n_points"]
     planner.solve(safe_set=near, warm=False)
     assert planner._nlps.capacity == large and planner._nlps.oracle is oracle  # kept, not rebuilt
+
+
+def test_a_new_planner_of_the_same_structure_shares_the_nlps_and_another_structure_gets_its_own(line3d):
+    safe = SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])
+    first = Planner(Problem(line3d, safe))
+    alone = first.solve()
+    assert alone.certified
+    moved = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.48, 0.01, 0.04], 0.1)])))
+    assert moved.solve().certified and moved._nlps._built is first._nlps._built
+    bounded = Planner(Problem(line3d, safe, epsilon=0.2))
+    assert bounded._nlps._built is not first._nlps._built
+    with ThreadPoolExecutor(1) as pool:  # an NLP holds the data of the solve in progress
+        elsewhere = pool.submit(Planner, Problem(line3d, safe)).result()
+    assert elsewhere._nlps._built is not first._nlps._built
+    assert bounded.solve().certified
+    # the NLP the others used in between is given the first planner's own points again
+    again = first.solve(warm=False)
+    assert again.certified and again.solver["cost"] == pytest.approx(alone.solver["cost"])
+
+
+def test_a_solve_from_the_point_functions_read_back_from_disk_equals_one_that_made_them(line3d, monkeypatch):
+    from cdmp.solvers.exact import _nlp, _oracle
+
+    problem = Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1), Box([0.8, 0.2, 0], [0.05] * 3)]))
+    made = Planner(problem).solve()
+    # a new process: nothing in memory, the functions on disk
+    monkeypatch.setattr(_nlp, "_SHARED", _nlp.RecentCache(8))
+    monkeypatch.setattr(_oracle, "_DERIVED", _oracle.RecentCache(16))
+    monkeypatch.setattr(_nlp, "point_function", None)  # reading back must not build them
+    read = Planner(problem).solve()
+    assert made.certified and read.certified
+    assert np.array_equal(made.zeta, read.zeta)
 
 
 def test_a_demonstration_that_holds_still_dodges_a_ball_sweeping_through_it():
