@@ -103,17 +103,28 @@ def test_thin_wall_between_coarse_samples_is_caught_on_the_certificate_grid(fast
 
 def test_thin_wall_between_points_is_not_certified(fast_dmp):
     """A wall of half-thickness 10 um placed midway between two certificate samples 0.94 mm apart:
-    every sample is clear of it, so only the between-samples bound can refuse the motion."""
-    _, y_fine, _, _ = fast_dmp.rollout(samples_per_tau=2000)  # the certificate's own grid
+    no sample of the certificate's grid sees it, so the between-samples bound refuses the stretch,
+    and the finer grid over it finds the crossing."""
+    t_fine, y_fine, _, _ = fast_dmp.rollout(samples_per_tau=2000)  # the certificate's own grid
     j = int(np.argmax(np.diff(y_fine[:, 0])))
     x_wall = 0.5 * (y_fine[j, 0] + y_fine[j + 1, 0])
     safe = SafeSet(avoid=[Box([x_wall, 0.0], [1e-5, 0.5])])
-    cert = certify(fast_dmp, safe)
-    assert cert.min_h > 4e-4  # no sample sees the wall ...
+    assert safe.h(y_fine).min() > 4e-4  # no sample sees the wall ...
     assert np.all(np.abs(y_fine[:, 1]) < 0.5)  # ... yet the motion crosses it
     assert y_fine[j, 0] < x_wall < y_fine[j + 1, 0]
-    assert not cert.certified and cert.lower_bound < 0
-    assert "too thin to prove" in cert.reason
+    cert = certify(fast_dmp, safe)
+    assert not cert.certified and cert.lower_bound < 0 and cert.refinements > 0
+    assert "leaves the safe set" in cert.reason and cert.min_h < 0
+    assert t_fine[j] < cert.t_min < t_fine[j + 1]
+
+
+def test_grazing_closer_than_any_grid_can_prove_is_not_certified_and_says_so(fast_dmp):
+    """The motion runs along the x axis at up to 18.75 m/s, 1 um below a sphere: h > 0 at every
+    sample of every grid, but even the finest one's samples are farther apart than that."""
+    safe = SafeSet(avoid=[Sphere([0.5, 0.1 + 1e-6], 0.1)])
+    cert = certify(fast_dmp, safe)
+    assert cert.refinements == 3 and cert.min_h > 0
+    assert not cert.certified and cert.lower_bound < 0 and "too thin to prove" in cert.reason
 
 
 @settings(max_examples=25, deadline=None)
@@ -126,13 +137,28 @@ def test_thin_wall_anywhere_across_the_path_is_never_certified(fast_dmp, x_wall)
 def test_fast_thin_obstacle_passing_between_samples_is_not_certified():
     """A 10 um wall sweeping at 100 m/s across a motion on the x axis crosses it midway between two
     certificate samples, 5 cm from the wall's position at either: only the obstacle-speed term
-    of the between-samples bound can see it."""
+    of the between-samples bound can refuse the stretch, and the finer grid over it finds the
+    crossing."""
     dmp = DMP().fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], duration=1.0, n=201))
     dt = dmp.tau / 2000
     t_cross = 1000.5 * dt
     wall = Moving(Box([0.5, -100.0 * t_cross], [2.0, 1e-5]), [0.0, 100.0])
+    safe = SafeSet(avoid=[wall])
+    t, y, _, _ = dmp.rollout(samples_per_tau=2000)  # the certificate's own grid
+    assert safe.h(y, t).min() > 0.02
+    cert = certify(dmp, safe)
+    assert not cert.certified and "leaves the safe set" in cert.reason
+    assert cert.t_min == pytest.approx(t_cross)
+
+
+def test_fast_thin_obstacle_missed_by_every_grid_is_not_certified():
+    """The same wall crossing a quarter of the way between two samples of the finest grid (8 times
+    finer): no sample sees it, only the obstacle-speed term of the bound."""
+    dmp = DMP().fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], duration=1.0, n=201))
+    t_cross = 1000.5 * dmp.tau / 2000 + dmp.tau / 16000 / 4
+    wall = Moving(Box([0.5, -100.0 * t_cross], [2.0, 1e-5]), [0.0, 100.0])
     cert = certify(dmp, SafeSet(avoid=[wall]))
-    assert cert.min_h > 0.02
+    assert cert.min_h > 1e-3 and cert.refinements == 3  # 1.5 mm from the nearest sample
     assert not cert.certified and "too thin to prove" in cert.reason
 
 

@@ -5,14 +5,35 @@ The certificate never looks at a solver's internals: it re-integrates the DMP OD
 
 1. **Samples.** RK4 on a uniform grid of step ``dt`` (default ``tau / 2000``) on ``[0, t_end]``;
    the integration error is bounded by the difference to a run with step ``2 dt`` (RK4's error
-   at ``dt`` is about 1/15 of that difference, so this over-estimates it).
+   at ``dt`` is about 1/15 of that difference, so this over-estimates it): ``|y(t_i) - y_i| <=
+   err`` and ``|dy/dt(t_i) - v_i| <= err / tau``.
 2. **Between samples.** ``h`` is ``L``-Lipschitz in ``x`` (``safe_set.lipschitz``: 1 for a
    Cartesian safe set, the arm's bound for a joint-space one) and ``L_t``-Lipschitz in ``t``
-   (``L_t`` is the fastest shape speed). Every ``t`` is within ``dt/2`` of a sample ``t_j``, and on
-   that stretch ``|dy/dt| <= |v_j| + A dt/2`` where ``A`` is a global acceleration bound (below), so
-   ``h(t) >= h_j - L (|v_j| dt/2 + A_j dt^2/8 + e_int) - L_t dt/2``, with ``A_j`` from
-   :func:`local_acceleration_bound`.
-3. **After t_end.** Write ``x = (y - g, z)`` per dimension; ``dx/dt = A_s x + b f / tau`` with
+   (``L_t`` is the fastest shape speed). Every ``t`` is within ``dt/2`` of a sample ``t_i``, and
+   on that stretch ``|dy/dt| <= |v_i| + err / tau + A_i |t - t_i|`` with ``A_i`` from
+   :func:`local_acceleration_bound`, so the true motion stays within ``r_i = (|v_i| + err / tau)
+   dt/2 + A_i dt^2/8 + err`` of the sample ``y_i``. For any sample ``j`` at which ``h`` is
+   evaluated, the Lipschitz bounds then give on the stretch of ``i``
+
+       h(y(t), t) >= h(y_j, t_j) - L (|y_i - y_j| + r_i) - L_t (|t_i - t_j| + dt/2),
+
+   where ``|y_i - y_j|`` is the distance of the two samples themselves (RK4 gives every sample;
+   only ``h`` is costly). With ``j = i`` this is the bound of a uniform certificate that
+   evaluates ``h`` at every sample. :func:`cdmp.screen.screen` evaluates ``h`` at every
+   :data:`~cdmp.screen.STRIDE`-th sample, bounds each stretch from the evaluated samples on
+   either side, and refines (evaluates more samples in) every window between evaluated samples
+   that holds a stretch whose bound is below 0, down to every sample. So every stretch is proved by this bound from an evaluated
+   sample (what is certified is proved), and a stretch that the every-sample bound proves is
+   proved here too, at the latest once its own sample is evaluated (what the uniform certificate
+   certifies, this one does). ``min_h``, ``t_min`` and ``y_min`` are over the samples evaluated;
+   a sample with ``h < 0`` always is (its bound is below its ``h``), so a motion that leaves the
+   safe set is reported at a real sample outside it.
+3. **Finer where it must be.** Where a stretch is still not proved with ``h`` at its sample
+   positive, the motion is integrated again with half the step (and its error estimated anew
+   against the run before), and items 1-2 prove, on that grid, the stretches that meet the ones
+   not proved; at most :data:`MAX_REFINEMENTS` times. Every time of ``[0, t_end]`` is then
+   covered by a stretch proved on some grid, or the certificate fails.
+4. **After t_end.** Write ``x = (y - g, z)`` per dimension; ``dx/dt = A_s x + b f / tau`` with
    ``A_s`` Hurwitz. With ``P`` solving ``A_s^T P + P A_s = -I`` and ``W = sqrt(sum x^T P x)``,
    ``dW/dt <= -mu W + beta |f| / tau`` (``mu = 1 / (2 lambda_max(P))``, ``beta = sqrt(P_zz)``),
    and ``|f(s)| <= s max_i |w_i|``. Hence for ``t >= T``:
@@ -30,6 +51,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .dmp import _system_matrix, phase
+from .screen import Screening, screen
 
 
 class Motion(NamedTuple):
@@ -51,9 +73,18 @@ class Certificate:
     reason : str
         Why not, or what was proved.
     min_h : float
-        Smallest sampled ``h`` on ``[0, t_end]``, at time ``t_min`` and position ``y_min``.
+        Smallest ``h`` evaluated on ``[0, t_end]`` (at the samples the proof needed, on any of
+        its grids), at time ``t_min`` and position ``y_min``.
     lower_bound : float
-        Proved lower bound of ``h`` over the continuous motion on ``[0, t_end]``.
+        Proved lower bound of ``h`` over the continuous motion on ``[0, t_end]``: what the proof
+        needed (``h`` is evaluated only until each stretch's bound is ``>= 0``), not the
+        tightest bound there is.
+    n_samples, dt : int, float
+        Samples and step of the certificate's grid.
+    n_evaluated : int
+        Evaluations of ``h`` the proof made, on all its grids.
+    refinements : int
+        Grids of half the step used after the first (module docstring, item 3).
     tail_radius, tail_lower_bound : float
         Radius of the ball around the goal that contains the motion after ``t_end``, and the proved
         lower bound of ``h`` over that ball for ``t >= t_end``.
@@ -74,6 +105,8 @@ class Certificate:
     lower_bound: float
     t_end: float
     n_samples: int
+    n_evaluated: int
+    refinements: int
     dt: float
     integration_error: float
     between_samples: str
@@ -93,7 +126,7 @@ class Certificate:
 
 @lru_cache(maxsize=64)
 def _lyapunov(alpha_z, beta_z, tau):
-    """``P`` of the module docstring (item 3), its extreme eigenvalues and ``||A_s||_2``, per DMP
+    """``P`` of the module docstring (item 4), its extreme eigenvalues and ``||A_s||_2``, per DMP
     gains. ``A^T P + P A = -I`` is solved as the 4 x 4 linear system of its entries (row-major
     ``vec(A^T P + P A) = (A^T kron I + I kron A^T) vec(P)``)."""
     A = _system_matrix(alpha_z, beta_z, tau)
@@ -106,7 +139,7 @@ def _lyapunov(alpha_z, beta_z, tau):
 
 def state_bound(dmp, x, t):
     """Bound on ``|y - g|`` and ``|z|`` for all times after ``t``, given the state ``x`` (2, d)
-    at ``t`` (see the module docstring, item 3).
+    at ``t`` (see the module docstring, item 4).
 
     Two bounds on ``W`` hold and the smaller is used: ``max(W(T), beta F_T / (tau mu))`` from the
     decay of ``W``, and ``W(T) + beta F_T / alpha_s`` from integrating ``beta |f| / tau`` with
@@ -135,6 +168,84 @@ def local_acceleration_bound(dmp, y, yd, t, dt, err):
     return ((dmp.alpha_z * dmp.beta_z + dmp.alpha_z) * x + F) / dmp.tau**2
 
 
+MAX_REFINEMENTS = 3
+"""Times the certificate halves its step where a stretch is not proved but ``h`` at its samples is
+positive (item 3 of the module docstring): the grid there is at most 8 times finer."""
+
+
+WITHIN = 2.0
+"""``h`` is evaluated wherever a stretch's bound is more than this many drops between samples below
+the smallest bound at an evaluated sample (not only where it is below 0), so that
+``lower_bound`` says how safe the motion is, not only that it is."""
+
+
+class _Level(NamedTuple):
+    """One grid of the certificate: its times (n,), positions and velocities (n, d), step,
+    integration error, largest acceleration bound, the samples it screens (bool (n,)) and its
+    screening of ``h``."""
+
+    t: np.ndarray
+    y: np.ndarray
+    yd: np.ndarray
+    dt: float
+    err: float
+    acc: float
+    todo: np.ndarray
+    screening: Screening
+
+    @property
+    def unproved(self):
+        """The screened samples whose stretch this grid does not prove; bool (n,)."""
+        return self.todo & ~(self.screening.lower >= 0)
+
+
+def _prove(dmp, safe_set, t_end, steps_per_tau, previous, todo):
+    """Screen the motion's ``h`` on the grid of ``steps_per_tau`` RK4 steps per ``tau`` (items 1
+    and 2 of the module docstring) at the samples ``todo`` (all if ``None``); ``previous`` is the
+    run at twice the step, ``(y, yd)`` on its grid, for the integration error."""
+    t, y, yd, _ = dmp.rollout(t_end, steps_per_tau, acceleration=False)
+    dt = t[1] - t[0]
+    y_prev, yd_prev = previous
+    # the Euclidean norm over the dimensions, since err bounds distances (the drop of h between
+    # samples, the tail ball): in d dimensions the largest coordinate can be sqrt(d) times smaller
+    err = max(
+        np.linalg.norm(y[::2] - y_prev, axis=1).max(),
+        dmp.tau * np.linalg.norm(yd[::2] - yd_prev, axis=1).max(),
+    )
+    speed = np.sqrt(np.einsum("ij,ij->i", yd, yd))
+    acc = local_acceleration_bound(dmp, y, yd, t, dt, err)
+    L = float(safe_set.lipschitz)
+    drop = L * ((speed + err / dmp.tau) * dt / 2 + acc * dt**2 / 8 + err) + safe_set.speed * dt / 2
+    screening = screen(safe_set.h, y, t, L, safe_set.speed, slack=drop, within=WITHIN, todo=todo)
+    todo = np.ones(len(t), dtype=bool) if todo is None else todo
+    return _Level(t, y, yd, dt, err, float(acc.max()), todo, screening)
+
+
+def _finer(unproved):
+    """The samples of the grid of half the step whose stretches meet the stretches ``unproved``
+    (n,) of this one: sample ``2i`` lies in stretch ``i``, sample ``2i + 1`` between ``i`` and
+    ``i + 1``; bool (2n - 1,)."""
+    todo = np.zeros(2 * len(unproved) - 1, dtype=bool)
+    todo[::2] = unproved
+    todo[1::2] = unproved[:-1] | unproved[1:]
+    return todo
+
+
+def _levels(dmp, safe_set, t_end, steps_per_tau, previous):
+    """The grids of the proof on ``[0, t_end]``: the first of ``steps_per_tau`` steps per ``tau``,
+    each next one of half the step over the stretches the one before could not prove, while
+    ``h`` at their samples is positive (a finer grid cannot prove a stretch around a sample
+    outside the safe set), at most :data:`MAX_REFINEMENTS` of them; list of :class:`_Level`."""
+    levels = [_prove(dmp, safe_set, t_end, steps_per_tau, previous, None)]
+    while len(levels) <= MAX_REFINEMENTS:
+        unproved = levels[-1].unproved
+        if not unproved.any() or not np.all(levels[-1].screening.h[unproved] > 0):
+            break
+        run = (levels[-1].y, levels[-1].yd)
+        levels.append(_prove(dmp, safe_set, t_end, steps_per_tau << len(levels), run, _finer(unproved)))
+    return levels
+
+
 def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3):
     """Certify that the DMP's executed motion stays in the safe set and reaches its goal.
 
@@ -161,55 +272,66 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     half = samples_per_tau // 2
     # a whole number of coarse steps, so that every other fine sample is a coarse one
     t_end = dmp._grid(t_end, half)[1] * dmp.tau / half
-    t, y, yd, _ = dmp.rollout(t_end, 2 * half, acceleration=False)
     tc, yc, ydc, yddc = dmp.rollout(t_end, half)
-    dt = t[1] - t[0]
-    # the Euclidean norm over the dimensions, since err bounds distances (the drop of h between
-    # samples, the tail ball): in d dimensions the largest coordinate can be sqrt(d) times smaller
-    err = max(
-        np.linalg.norm(y[::2] - yc, axis=1).max(), dmp.tau * np.linalg.norm(yd[::2] - ydc, axis=1).max()
-    )
-
-    h = safe_set.h(y, t)
-    speed = np.sqrt(np.einsum("ij,ij->i", yd, yd))
-    acc = local_acceleration_bound(dmp, y, yd, t, dt, err)
+    levels = _levels(dmp, safe_set, t_end, 2 * half, (yc, ydc))
+    base, last = levels[0], levels[-1]
+    err = base.err
     L = float(safe_set.lipschitz)
-    drop = L * ((speed + err / dmp.tau) * dt / 2 + acc * dt**2 / 8 + err) + safe_set.speed * dt / 2
-    lower = h - drop
-    j_low = int(np.argmin(lower))
-    j_min = int(np.argmin(h))
 
-    x_end = np.stack([y[-1] - dmp.goal, dmp.tau * yd[-1]])
+    # the smallest h evaluated, on any grid; the proved bound: each grid's over the stretches it
+    # proved, the last one's over all it screened
+    def smallest(lv, values, mask):  # NaN first: an overflow is what must be reported
+        j = np.flatnonzero(mask)
+        j = int(j[np.argmin(values[j])])
+        return (-np.inf if np.isnan(values[j]) else values[j]), lv, j
+
+    _, lv_min, j_min = min((smallest(lv, lv.screening.h, lv.screening.evaluated) for lv in levels),
+                           key=lambda c: c[0])
+    pieces = [(lv, lv.todo & ~lv.unproved) for lv in levels[:-1]] + [(last, last.todo)]
+    _, lv_low, j_low = min((smallest(lv, lv.screening.lower, m) for lv, m in pieces if m.any()),
+                           key=lambda c: c[0])
+    lower_bound = float(lv_low.screening.lower[j_low])
+    min_h = float(lv_min.screening.h[j_min])
+    n_evaluated = int(sum(lv.screening.evaluated.sum() for lv in levels))
+    finite = np.all([np.isfinite(lv.screening.lower[lv.todo]).all() for lv in levels])
+
+    x_end = np.stack([base.y[-1] - dmp.goal, dmp.tau * base.yd[-1]])
     radius = state_bound(dmp, x_end, t_end) + err
     tail = safe_set.tail_lower_bound(dmp.goal, t_end, radius)
-    goal_error = float(np.linalg.norm(y[-1] - dmp.goal))
+    goal_error = float(np.linalg.norm(base.y[-1] - dmp.goal))
 
+    refined = (
+        f"; where that did not prove it, on grids of step down to dt / {2 ** (len(levels) - 1)} "
+        f"(integration error there at most {last.err:.2g})"
+        if len(levels) > 1
+        else ""
+    )
     between = (
         f"h is {L:.4g}-Lipschitz in x and {safe_set.speed:.3g}-Lipschitz in t; every time is within "
-        f"dt/2 = {dt / 2:.3g} s of one of {len(t)} samples, where the acceleration is at most "
-        f"{acc.max():.3g} and the integration error (estimated by step doubling) at most "
-        f"{err:.2g}, so h >= "
-        f"{lower[j_low]:.4g} on [0, {t_end:.4g}] s"
+        f"dt/2 = {base.dt / 2:.3g} s of one of {len(base.t)} samples, where the acceleration is at "
+        f"most {base.acc:.3g} and the integration error (estimated by step doubling) at most "
+        f"{err:.2g}; h was evaluated at {n_evaluated} samples and bounded at the others from the "
+        f"nearest evaluated ones{refined}; so h >= {lower_bound:.4g} on [0, {t_end:.4g}] s"
     )
     after = (
         f"for t >= {t_end:.4g} s the motion stays within {radius:.3g} of the goal "
         f"(Lyapunov bound with the forcing below {phase(t_end, dmp.alpha_s, dmp.tau):.2g} "
         f"max|w|), where h >= {tail:.4g}"
     )
-    if not (np.all(np.isfinite(lower)) and np.isfinite(goal_error)):
+    if not (finite and np.isfinite(min_h) and np.isfinite(goal_error)):
         certified = False
         reason = "the motion or its safe set has non-finite values (overflow): nothing is proved"
-    elif lower[j_low] < 0:
+    elif lower_bound < 0:
         certified = False
-        if h[j_min] < 0:
+        if min_h < 0:
             reason = (
-                f"the motion leaves the safe set: h = {h[j_min]:.4g} at t = {t[j_min]:.4g} s, "
-                f"y = {np.round(y[j_min], 4).tolist()}"
+                f"the motion leaves the safe set: h = {min_h:.4g} at t = {lv_min.t[j_min]:.4g} s, "
+                f"y = {np.round(lv_min.y[j_min], 4).tolist()}"
             )
         else:
             reason = (
-                f"the safety margin is too thin to prove: h >= {h[j_min]:.3g} at every sample "
-                f"but only h >= {lower[j_low]:.3g} between samples near t = {t[j_low]:.4g} s"
+                f"the safety margin is too thin to prove: h >= {min_h:.3g} at every sample "
+                f"but only h >= {lower_bound:.3g} between samples near t = {lv_low.t[j_low]:.4g} s"
             )
     elif goal_error > goal_tolerance:
         certified = False
@@ -223,16 +345,18 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     else:
         certified = True
         reason = f"proved: {between}; and {after}"
-    cert = Certificate(
+    return Certificate(
         certified=certified,
         reason=reason,
-        min_h=float(h[j_min]),
-        t_min=float(t[j_min]),
-        y_min=y[j_min].tolist(),
-        lower_bound=float(lower[j_low]),
+        min_h=min_h,
+        t_min=float(lv_min.t[j_min]),
+        y_min=lv_min.y[j_min].tolist(),
+        lower_bound=lower_bound,
         t_end=float(t_end),
-        n_samples=len(t),
-        dt=float(dt),
+        n_samples=len(base.t),
+        n_evaluated=n_evaluated,
+        refinements=len(levels) - 1,
+        dt=float(base.dt),
         integration_error=float(err),
         between_samples=between,
         tail_radius=float(radius),
@@ -243,4 +367,3 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
         lipschitz=L,
         motion=Motion(tc, yc, ydc, yddc),
     )
-    return cert

@@ -1,0 +1,115 @@
+"""Lipschitz screening: ``h`` along a sampled motion, evaluated only where it may be below a level.
+
+If ``h`` is ``L``-Lipschitz in ``x`` and ``L_t``-Lipschitz in ``t``, one evaluated sample ``j``
+bounds ``h`` at every other sample ``i`` of the motion:
+
+    h(y_i, t_i) >= h(y_j, t_j) - L |y_i - y_j| - L_t |t_i - t_j|.
+
+The distance ``|y_i - y_j|`` is that of the two samples themselves (the motion is known at every
+sample; only ``h`` is costly), so the bound needs no estimate of how far the motion travels.
+:func:`screen` evaluates ``h`` on every ``stride``-th sample, bounds every other sample from the
+two evaluated samples around it (the larger bound), and bisects each window between consecutive
+evaluated samples in which a bound is below the level, until the window has no sample left to
+evaluate. A sample whose ``h`` is below the level therefore always ends up evaluated (its bound is
+below its ``h``), and a sample that is never evaluated has a bound at or above the level.
+
+A sample may also stand for a stretch of time around it: ``slack`` (n,) is then subtracted from
+its bound, the drop of ``h`` from the sample to anywhere in its stretch (the certificate's
+between-samples bound); an evaluated sample's bound is then ``h_i - slack_i``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+STRIDE = 16
+SPLIT = 4
+"""Samples between the first evaluations of ``h`` (a power of two, so that bisection reaches every
+sample)."""
+
+
+class Screening(NamedTuple):
+    """``lower`` (n,): a lower bound of ``h`` (less ``slack``) at every sample; ``h`` (n,): ``h``
+    where evaluated, NaN elsewhere; ``evaluated`` (n,) bool."""
+
+    lower: np.ndarray
+    h: np.ndarray
+    evaluated: np.ndarray
+
+
+def screen(h, y, t, lipschitz, speed, level=0.0, slack=0.0, within=None, stride=STRIDE, split=SPLIT, todo=None):
+    """Lower bounds of ``h`` along a sampled motion, exact wherever they could be below ``level``.
+
+    Parameters
+    ----------
+    h : callable
+        ``h(Y, T)`` for positions (m, d) at times (m,); shape (m,).
+    y : array, shape (n, d)
+    t : array, shape (n,)
+    lipschitz, speed : float
+        Lipschitz constants of ``h`` in ``x`` and in ``t``.
+    level : float
+        Every sample whose bound is below it (or not finite) is evaluated.
+    slack : float or array, shape (n,)
+        Subtracted from each sample's bound (see the module docstring).
+    within : float, optional
+        Also evaluate wherever the bound is more than ``within`` slacks below the smallest bound
+        at an evaluated sample (the slack of that sample), so that the smallest bound is about as
+        close to the smallest value there is as it would be with every sample evaluated.
+    split : int
+        Parts each window to refine is split into.
+    stride : int
+        Samples between the first evaluations.
+    todo : array of bool, shape (n,), optional
+        Only these samples are screened (their bounds are still sound elsewhere, but may be
+        anything there); default all.
+
+    Returns
+    -------
+    Screening
+        ``lower >= level`` (finite) at every sample of ``todo`` that is not evaluated.
+    """
+    n = len(t)
+    slack = np.broadcast_to(np.asarray(slack, dtype=float), (n,))
+    first = np.zeros(n, dtype=bool)
+    first[::stride] = first[-1] = True
+    if todo is not None:
+        # only the windows between first samples that hold a sample to screen
+        ends = np.flatnonzero(first)
+        needed = np.logical_or.reduceat(todo, ends)[:-1] | todo[ends[1:]]
+        first[:] = False
+        first[ends[:-1][needed]] = first[ends[1:][needed]] = True
+    evaluated = np.zeros(n, dtype=bool)
+    values = np.full(n, np.nan)
+    lower = np.full(n, -np.inf)
+    new = np.flatnonzero(first)
+    pending = np.arange(n) if todo is None else np.flatnonzero(todo)
+    floor = level if within is None else np.inf
+    while new.size:
+        values[new] = h(y[new], t[new])
+        evaluated[new] = True
+        E = np.flatnonzero(evaluated)
+        right = E[np.minimum(np.searchsorted(E, pending), len(E) - 1)]
+        left = E[np.maximum(np.searchsorted(E, pending, side="right") - 1, 0)]
+        lower[pending] = np.fmax(
+            _reach(values, y, t, left, pending, lipschitz, speed),
+            _reach(values, y, t, right, pending, lipschitz, speed),
+        ) - slack[pending]
+        if within is not None:  # kept from rising, so that what met it before still does
+            j = E[np.argmin(lower[E])]
+            floor = max(level, min(floor, lower[j] - within * slack[j]))
+        short = ~(np.isfinite(lower[pending]) & (lower[pending] >= floor)) & ~evaluated[pending]
+        # the windows (left, right) holding a sample whose bound is short: split each
+        lo, hi = left[short], right[short]
+        new = np.unique(lo[:, None] + (hi - lo)[:, None] * np.arange(1, split) // split)
+        new = new[~evaluated[new]]
+        pending = pending[np.isin(left, lo) & np.isin(right, hi)] if new.size else pending[:0]
+    return Screening(lower, values, evaluated)
+
+
+def _reach(values, y, t, j, i, lipschitz, speed):
+    """The bound of ``h`` at samples ``i`` from the evaluated samples ``j`` (same shape)."""
+    dy = y[i] - y[j]
+    return values[j] - lipschitz * np.sqrt(np.einsum("ij,ij->i", dy, dy)) - speed * np.abs(t[i] - t[j])
