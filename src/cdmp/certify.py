@@ -51,7 +51,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .dmp import _system_matrix, phase
-from .screen import Screening, screen
+from .screen import Screening, first_stride, screen
 
 
 class Motion(NamedTuple):
@@ -199,7 +199,7 @@ class _Level(NamedTuple):
         return self.todo & ~(self.screening.lower >= 0)
 
 
-def _prove(dmp, safe_set, t_end, steps_per_tau, previous, todo):
+def _prove(dmp, safe_set, t_end, steps_per_tau, previous, todo, stride):
     """Screen the motion's ``h`` on the grid of ``steps_per_tau`` RK4 steps per ``tau`` (items 1
     and 2 of the module docstring) at the samples ``todo`` (all if ``None``); ``previous`` is the
     run at twice the step, ``(y, yd)`` on its grid, for the integration error."""
@@ -216,7 +216,9 @@ def _prove(dmp, safe_set, t_end, steps_per_tau, previous, todo):
     acc = local_acceleration_bound(dmp, y, yd, t, dt, err)
     L = float(safe_set.lipschitz)
     drop = L * ((speed + err / dmp.tau) * dt / 2 + acc * dt**2 / 8 + err) + safe_set.speed * dt / 2
-    screening = screen(safe_set.h, y, t, L, safe_set.speed, slack=drop, within=WITHIN, todo=todo)
+    screening = screen(
+        safe_set.h, y, t, L, safe_set.speed, slack=drop, within=WITHIN, stride=stride, todo=todo
+    )
     todo = np.ones(len(t), dtype=bool) if todo is None else todo
     return _Level(t, y, yd, dt, err, float(acc.max()), todo, screening)
 
@@ -231,22 +233,23 @@ def _finer(unproved):
     return todo
 
 
-def _levels(dmp, safe_set, t_end, steps_per_tau, previous):
+def _levels(dmp, safe_set, t_end, steps_per_tau, previous, stride):
     """The grids of the proof on ``[0, t_end]``: the first of ``steps_per_tau`` steps per ``tau``,
     each next one of half the step over the stretches the one before could not prove, while
     ``h`` at their samples is positive (a finer grid cannot prove a stretch around a sample
     outside the safe set), at most :data:`MAX_REFINEMENTS` of them; list of :class:`_Level`."""
-    levels = [_prove(dmp, safe_set, t_end, steps_per_tau, previous, None)]
+    levels = [_prove(dmp, safe_set, t_end, steps_per_tau, previous, None, stride)]
     while len(levels) <= MAX_REFINEMENTS:
         unproved = levels[-1].unproved
         if not unproved.any() or not np.all(levels[-1].screening.h[unproved] > 0):
             break
         run = (levels[-1].y, levels[-1].yd)
-        levels.append(_prove(dmp, safe_set, t_end, steps_per_tau << len(levels), run, _finer(unproved)))
+        finer = _finer(unproved)
+        levels.append(_prove(dmp, safe_set, t_end, steps_per_tau << len(levels), run, finer, stride))
     return levels
 
 
-def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3):
+def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3, stride=None):
     """Certify that the DMP's executed motion stays in the safe set and reaches its goal.
 
     Parameters
@@ -261,6 +264,9 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
         Certificate grid density (rounded down to an even number).
     goal_tolerance : float
         Largest accepted ``|y(t_end) - g|``.
+    stride : int, optional
+        Samples between the first evaluations of ``h`` (1: every sample); default
+        :func:`cdmp.screen.first_stride` of the safe set.
 
     Returns
     -------
@@ -273,7 +279,8 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     # a whole number of coarse steps, so that every other fine sample is a coarse one
     t_end = dmp._grid(t_end, half)[1] * dmp.tau / half
     tc, yc, ydc, yddc = dmp.rollout(t_end, half)
-    levels = _levels(dmp, safe_set, t_end, 2 * half, (yc, ydc))
+    stride = first_stride(safe_set) if stride is None else stride
+    levels = _levels(dmp, safe_set, t_end, 2 * half, (yc, ydc), stride)
     base, last = levels[0], levels[-1]
     err = base.err
     L = float(safe_set.lipschitz)

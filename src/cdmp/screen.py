@@ -24,10 +24,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .safe_set import SafeSet
+
 STRIDE = 16
+"""Samples between the first evaluations of ``h`` where screening pays (:func:`first_stride`)."""
 SPLIT = 4
-"""Samples between the first evaluations of ``h`` (a power of two, so that bisection reaches every
-sample)."""
+"""Parts a window is split into each time it is refined."""
 
 
 class Screening(NamedTuple):
@@ -39,7 +41,17 @@ class Screening(NamedTuple):
     evaluated: np.ndarray
 
 
-def screen(h, y, t, lipschitz, speed, level=0.0, slack=0.0, within=None, stride=STRIDE, split=SPLIT, todo=None):
+def first_stride(safe_set):
+    """:data:`STRIDE` if screening ``safe_set``'s ``h`` pays, else 1 (every sample evaluated at
+    once, nothing screened): a Cartesian :class:`~cdmp.SafeSet`'s few SDFs cost less on every
+    sample than the screening's bookkeeping does; a joint-space set's ``h`` goes through the
+    forward kinematics of every sphere of the arm."""
+    return 1 if isinstance(safe_set, SafeSet) else STRIDE
+
+
+def screen(
+    h, y, t, lipschitz, speed, level=0.0, slack=0.0, within=None, stride=STRIDE, split=SPLIT, todo=None
+):
     """Lower bounds of ``h`` along a sampled motion, exact wherever they could be below ``level``.
 
     Parameters
@@ -58,10 +70,10 @@ def screen(h, y, t, lipschitz, speed, level=0.0, slack=0.0, within=None, stride=
         Also evaluate wherever the bound is more than ``within`` slacks below the smallest bound
         at an evaluated sample (the slack of that sample), so that the smallest bound is about as
         close to the smallest value there is as it would be with every sample evaluated.
+    stride : int
+        Samples between the first evaluations; 1 evaluates every sample (of ``todo``) at once.
     split : int
         Parts each window to refine is split into.
-    stride : int
-        Samples between the first evaluations.
     todo : array of bool, shape (n,), optional
         Only these samples are screened (their bounds are still sound elsewhere, but may be
         anything there); default all.
@@ -73,6 +85,11 @@ def screen(h, y, t, lipschitz, speed, level=0.0, slack=0.0, within=None, stride=
     """
     n = len(t)
     slack = np.broadcast_to(np.asarray(slack, dtype=float), (n,))
+    if stride == 1:
+        evaluated = np.ones(n, dtype=bool) if todo is None else todo
+        values = np.full(n, np.nan)
+        values[evaluated] = h(y[evaluated], t[evaluated])
+        return Screening(values - slack, values, evaluated)
     first = np.zeros(n, dtype=bool)
     first[::stride] = first[-1] = True
     if todo is not None:

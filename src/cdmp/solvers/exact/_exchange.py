@@ -12,6 +12,7 @@ import numpy as np
 
 from ..._cache import RecentCache, cached
 from ...dmp import Responses
+from ...screen import first_stride, screen
 from .._status import Outcome, SolverStatus
 from ..shared import path_is_blocked
 from ._nlp import _TIGHT, Target, targets
@@ -107,8 +108,10 @@ class Task:
 
     @cached_property
     def nominal_check(self):
-        """:meth:`margins` of the nominal motion, and its ``h``; shapes (n,)."""
-        return self.margins(np.zeros_like(self.problem.dmp.weights))
+        """:meth:`margins` of the nominal motion, and its ``h``; shapes (n,). ``h`` is exact
+        wherever it is below ``2 delta``: the detours and :attr:`blocked` look at the stretch the
+        nominal motion spends there (:func:`~cdmp.solvers.shared.path_is_blocked`)."""
+        return self.margins(np.zeros_like(self.problem.dmp.weights), level=2 * self.problem.delta)
 
     @property
     def nominal_margins(self):
@@ -125,10 +128,15 @@ class Task:
         """Whether an obstacle blocks the nominal path (:func:`~cdmp.solvers.path_is_blocked`)."""
         return path_is_blocked(self.problem, self.R, self.nominal, self.nominal_check[1])
 
-    def margins(self, Z):
+    def margins(self, Z, level=None):
         """Dense check of the motion with weights ``w - Z``: for each grid time, the smallest
         relative margin of the untightened constraints (negative = violated), and ``h``; shapes
-        (n,)."""
+        (n,).
+
+        ``h`` is screened (:func:`~cdmp.screen.screen`): exact wherever it is below ``level``
+        (default ``delta / 2``, where its margin is negative), a lower bound of at least
+        ``level`` elsewhere. So are the margins of ``h``: the violated points and their values
+        are those of ``h`` evaluated everywhere."""
         pr, R = self.problem, self.R
         y_nom, v_nom, a_nom = self.nominal
 
@@ -136,7 +144,10 @@ class Task:
             return (Z.T @ S.T).T
 
         dy = change(R.Phi)
-        h = pr.safe_set.h(y_nom - dy, R.t)
+        safe = pr.safe_set
+        level = 0.5 * pr.delta if level is None else level
+        L, stride = float(safe.lipschitz), first_stride(safe)
+        h = screen(safe.h, y_nom - dy, R.t, L, safe.speed, level=level, stride=stride).lower
         m = (h - 0.5 * pr.delta) / pr.h_scale
         m[0] = np.inf  # h at the fixed start is not the solver's to change (see the coarse grid)
         if pr.epsilon is not None:
