@@ -167,11 +167,28 @@ def test_fast_thin_obstacle_missed_by_every_grid_is_not_certified():
 
 def test_tail_radius_contains_the_motion_after_t_end():
     slow_phase = DMP(alpha_s=1.0).fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], n=201, lift=0.3))
-    cert = certify(slow_phase, FAR_AWAY, goal_tolerance=1.0)
+    # so far away that the tail ball at t_end = 3 tau is proved safe (no later t_end is tried)
+    cert = certify(slow_phase, SafeSet(avoid=[Sphere([50.0, 50.0], 0.1)]), goal_tolerance=1.0)
+    assert cert.t_end == pytest.approx(3 * slow_phase.tau)
     t, y, _, _ = slow_phase.rollout(t_end=30 * slow_phase.tau, samples_per_tau=500)
     after = np.linalg.norm(y[t >= cert.t_end] - slow_phase.goal, axis=1)
     assert after.max() <= cert.tail_radius
     assert after.max() > 1e-4  # s(3 tau) = exp(-3): the forcing still moves the motion after t_end
+
+
+def test_a_tail_ball_not_proved_safe_at_t_end_is_tried_again_from_a_later_time():
+    """With a slow phase the ball at 3 tau (radius about 8) reaches a sphere 6.3 from the goal;
+    the one at 4 tau (about 3) does not. The motion judged still ends at t_end = 3 tau."""
+    slow_phase = DMP(alpha_s=1.0).fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], n=201, lift=0.3))
+    clearance = float(FAR_AWAY.h(slow_phase.goal[None])[0])
+    cert = certify(slow_phase, FAR_AWAY, goal_tolerance=1.0)
+    assert cert.certified, cert.reason
+    assert cert.t_end == pytest.approx(4 * slow_phase.tau) and cert.tail_radius < clearance
+    assert cert.motion.t[-1] == pytest.approx(3 * slow_phase.tau)
+    assert cert.goal_error == pytest.approx(np.linalg.norm(cert.motion.y[-1] - slow_phase.goal))
+    t, y, _, _ = slow_phase.rollout(t_end=30 * slow_phase.tau, samples_per_tau=500)
+    after = np.linalg.norm(y[t >= cert.t_end] - slow_phase.goal, axis=1)
+    assert after.max() <= cert.tail_radius
 
 
 @pytest.mark.parametrize(
@@ -191,11 +208,14 @@ def _sphere_beyond_goal(dmp, clearance, radius=0.05):
     return Sphere(dmp.goal + (clearance + radius) * direction, radius)
 
 
-def test_goal_whose_tail_ball_touches_an_obstacle_is_not_certified(lifted_dmp):
-    R = certify(lifted_dmp, FAR_AWAY).tail_radius  # 0.016 for this motion
-    cert = certify(lifted_dmp, SafeSet(avoid=[_sphere_beyond_goal(lifted_dmp, R / 2)]))
-    assert cert.lower_bound > 0 and cert.goal_error < 1e-5  # the sampled motion itself is fine
-    assert cert.tail_lower_bound < 0
+def test_goal_whose_tail_ball_touches_an_obstacle_is_not_certified():
+    """A slow phase keeps the tail ball large (1.09 at 5 tau, the latest the certificate tries):
+    an obstacle inside it, clear of the motion, cannot be proved safe after the sampled interval."""
+    slow_phase = DMP(alpha_s=1.0).fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], n=201, lift=0.3))
+    R = certify(slow_phase, FAR_AWAY, t_end=5 * slow_phase.tau).tail_radius
+    cert = certify(slow_phase, SafeSet(avoid=[_sphere_beyond_goal(slow_phase, R / 2)]))
+    assert cert.lower_bound > 0 and cert.goal_error < cert.goal_tolerance  # the sampled motion is fine
+    assert cert.tail_lower_bound < 0 and cert.t_end == pytest.approx(5 * slow_phase.tau)
     assert not cert.certified and "not proved safe" in cert.reason
 
 

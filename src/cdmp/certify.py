@@ -40,6 +40,10 @@ The certificate never looks at a solver's internals: it re-integrates the DMP OD
    ``|y(t) - g| <= max(W(T), beta s(T) max|w| / (tau mu)) / sqrt(lambda_min(P)) =: R``, and the
    ball of radius ``R`` around ``g`` is checked against the safe set for all ``t >= T`` with
    :meth:`SafeSet.tail_lower_bound`.
+5. **A later T where the ball is too large.** ``T`` is the motion's ``t_end`` unless that ball is
+   not proved safe while everything before is; then items 1-4 are run again on ``[0, t_end +
+   tau]``, at most :data:`EXTENSIONS` times (the forcing bound in ``R`` falls by ``exp(-alpha_s)``
+   each time). The motion judged, and ``goal_error``, are still those at ``t_end``.
 """
 
 from __future__ import annotations
@@ -85,11 +89,13 @@ class Certificate:
         Evaluations of ``h`` the proof made, on all its grids.
     refinements : int
         Grids of half the step used after the first (module docstring, item 3).
+    t_end : float
+        End of the sampled interval (item 5 of the module docstring).
     tail_radius, tail_lower_bound : float
         Radius of the ball around the goal that contains the motion after ``t_end``, and the proved
         lower bound of ``h`` over that ball for ``t >= t_end``.
     goal_error : float
-        ``|y(t_end) - g|``.
+        ``|y(t_end) - g|`` at the motion's end.
     lipschitz : float
         The Lipschitz constant of ``h`` in ``x`` the proof used.
     motion : Motion
@@ -168,6 +174,10 @@ def local_acceleration_bound(dmp, y, yd, t, dt, err):
     return ((dmp.alpha_z * dmp.beta_z + dmp.alpha_z) * x + F) / dmp.tau**2
 
 
+EXTENSIONS = 2
+"""Times the sampled interval is extended by ``tau`` when the ball that holds the motion after its
+end is not proved safe (module docstring, item 5): the forcing that keeps that ball large decays
+by ``exp(-alpha_s)`` over each ``tau``."""
 MAX_REFINEMENTS = 3
 """Times the certificate halves its step where a stretch is not proved but ``h`` at its samples is
 positive (item 3 of the module docstring): the grid there is at most 8 times finer."""
@@ -258,8 +268,9 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
         Fitted DMP with the weights to execute, start ``y0`` and goal.
     safe_set : SafeSet
     t_end : float, optional
-        End of the sampled interval, at least ``3 tau`` (the default), rounded up to a whole
-        number of steps of the coarse grid.
+        End of the motion, at least ``3 tau`` (the default), rounded up to a whole number of
+        steps of the coarse grid; the end of the sampled interval unless it is extended
+        (module docstring, item 5).
     samples_per_tau : int
         Certificate grid density (rounded down to an even number).
     goal_tolerance : float
@@ -278,9 +289,21 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     half = samples_per_tau // 2
     # a whole number of coarse steps, so that every other fine sample is a coarse one
     t_end = dmp._grid(t_end, half)[1] * dmp.tau / half
-    tc, yc, ydc, yddc = dmp.rollout(t_end, half)
     stride = first_stride(safe_set) if stride is None else stride
-    levels = _levels(dmp, safe_set, t_end, 2 * half, (yc, ydc), stride)
+    for k in range(EXTENSIONS + 1):
+        cert = _certificate(dmp, safe_set, t_end, t_end + k * dmp.tau, half, goal_tolerance, stride)
+        proved_until_tail = cert.lower_bound >= 0 and cert.goal_error <= goal_tolerance
+        if cert.certified or not (proved_until_tail and np.isfinite(cert.tail_radius)):
+            break
+    return cert
+
+
+def _certificate(dmp, safe_set, t_end, horizon, half, goal_tolerance, stride):
+    """:func:`certify` with the sampled interval ``[0, horizon]`` (``horizon >= t_end`` a whole
+    number of coarse steps), the goal error at ``t_end`` and the motion on ``[0, t_end]``."""
+    tc, yc, ydc, yddc = dmp.rollout(horizon, half)
+    levels = _levels(dmp, safe_set, horizon, 2 * half, (yc, ydc), stride)
+    n_motion = int(round(t_end / (tc[1] - tc[0]))) + 1
     base, last = levels[0], levels[-1]
     err = base.err
     L = float(safe_set.lipschitz)
@@ -303,9 +326,9 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     finite = np.all([np.isfinite(lv.screening.lower[lv.todo]).all() for lv in levels])
 
     x_end = np.stack([base.y[-1] - dmp.goal, dmp.tau * base.yd[-1]])
-    radius = state_bound(dmp, x_end, t_end) + err
-    tail = safe_set.tail_lower_bound(dmp.goal, t_end, radius)
-    goal_error = float(np.linalg.norm(base.y[-1] - dmp.goal))
+    radius = state_bound(dmp, x_end, horizon) + err
+    tail = safe_set.tail_lower_bound(dmp.goal, horizon, radius)
+    goal_error = float(np.linalg.norm(base.y[2 * (n_motion - 1)] - dmp.goal))
 
     refined = (
         f"; where that did not prove it, on grids of step down to dt / {2 ** (len(levels) - 1)} "
@@ -318,11 +341,11 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
         f"dt/2 = {base.dt / 2:.3g} s of one of {len(base.t)} samples, where the acceleration is at "
         f"most {base.acc:.3g} and the integration error (estimated by step doubling) at most "
         f"{err:.2g}; h was evaluated at {n_evaluated} samples and bounded at the others from the "
-        f"nearest evaluated ones{refined}; so h >= {lower_bound:.4g} on [0, {t_end:.4g}] s"
+        f"nearest evaluated ones{refined}; so h >= {lower_bound:.4g} on [0, {horizon:.4g}] s"
     )
     after = (
-        f"for t >= {t_end:.4g} s the motion stays within {radius:.3g} of the goal "
-        f"(Lyapunov bound with the forcing below {phase(t_end, dmp.alpha_s, dmp.tau):.2g} "
+        f"for t >= {horizon:.4g} s the motion stays within {radius:.3g} of the goal "
+        f"(Lyapunov bound with the forcing below {phase(horizon, dmp.alpha_s, dmp.tau):.2g} "
         f"max|w|), where h >= {tail:.4g}"
     )
     if not (finite and np.isfinite(min_h) and np.isfinite(goal_error)):
@@ -346,7 +369,7 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     elif not tail >= 0:
         certified = False
         reason = (
-            f"after t = {t_end:.4g} s the motion is only known to stay within {radius:.3g} of "
+            f"after t = {horizon:.4g} s the motion is only known to stay within {radius:.3g} of "
             f"the goal, and that ball is not proved safe (h >= {tail:.3g})"
         )
     else:
@@ -359,7 +382,7 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
         t_min=float(lv_min.t[j_min]),
         y_min=lv_min.y[j_min].tolist(),
         lower_bound=lower_bound,
-        t_end=float(t_end),
+        t_end=float(horizon),
         n_samples=len(base.t),
         n_evaluated=n_evaluated,
         refinements=len(levels) - 1,
@@ -372,5 +395,5 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
         goal_error=goal_error,
         goal_tolerance=float(goal_tolerance),
         lipschitz=L,
-        motion=Motion(tc, yc, ydc, yddc),
+        motion=Motion(tc[:n_motion], yc[:n_motion], ydc[:n_motion], yddc[:n_motion]),
     )
