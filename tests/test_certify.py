@@ -2,16 +2,24 @@
 is known by construction (or by an independent integration) and checks the verdict; a false
 ``certified: True`` is the worst possible bug."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import min_jerk_demo, reference_motion
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from toy_robot import toy_arm
 
-from cdmp import DMP, Box, Moving, SafeSet, Sphere, certify
+import cdmp
+from cdmp import DMP, Box, Moving, SafeSet, Sphere, certify, solve
 from cdmp.certify import _lyapunov
 from cdmp.dmp import _system_matrix
+from cdmp.joint_safe_set import JointSafeSet
+from cdmp.scenario import load_scenario
+
+EXPERIMENTS = Path(cdmp.__file__).parent / "experiments"
 
 FAR_AWAY = SafeSet(avoid=[Sphere([5.0, 5.0], 0.1)])
 
@@ -260,3 +268,78 @@ def test_certificate_to_dict_is_plain_data(lifted_dmp):
     data = certify(lifted_dmp, FAR_AWAY).to_dict()
     assert data["certified"] is True and isinstance(data["y_min"], list)
     assert {"reason", "min_h", "t_min", "lower_bound", "tail_radius", "tail_lower_bound"} <= set(data)
+
+
+# ------------------------------------------------------------------ h evaluated where it must be
+
+SCREENED = 16
+"""The first stride of a screened certificate (a Cartesian set is screened only when asked)."""
+
+
+def test_thin_wall_between_coarse_samples_of_a_screened_certificate_is_not_certified(fast_dmp):
+    t, y, _, _ = fast_dmp.rollout(samples_per_tau=2000)
+    coarse = y[::SCREENED]
+    k = int(np.argmax(np.diff(coarse[:, 0])))
+    wall = SafeSet(avoid=[Box([0.5 * (coarse[k, 0] + coarse[k + 1, 0]), 0.0], [1e-5, 0.5])])
+    assert wall.h(coarse).min() > 1e-3  # the first evaluations do not see it
+    cert = certify(fast_dmp, wall, stride=SCREENED)
+    assert not cert.certified and cert.lower_bound < 0 and cert.n_evaluated < cert.n_samples
+
+
+def test_a_dip_below_zero_inside_a_coarse_window_is_refined_and_reported_at_its_sample(lifted_dmp):
+    t, y, _, _ = lifted_dmp.rollout(samples_per_tau=2000)
+    j = 1000 + SCREENED // 2 + 3  # no first evaluation there
+    normal = np.array([0.0, 1.0])
+    ball = Sphere(y[j] + normal * (0.01 - 1e-4), 0.01)  # 0.1 mm into the ball at sample j only
+    safe = SafeSet(avoid=[ball])
+    assert safe.h(y[:: SCREENED]).min() > 0
+    cert = certify(lifted_dmp, safe, stride=SCREENED)
+    assert not cert.certified and "leaves the safe set" in cert.reason
+    assert cert.min_h < 0 and ball(np.array([cert.y_min]))[0] == pytest.approx(cert.min_h)
+    assert cert.min_h == pytest.approx(safe.h(y).min())
+    assert cert.n_evaluated < cert.n_samples
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_screened_lower_bound_is_below_the_minimum_of_h_on_a_20x_finer_independent_grid(lifted_dmp, seed):
+    """Random perturbations of the lifted motion among a fixed and a moving sphere."""
+    rng = np.random.default_rng(seed)
+    dmp = lifted_dmp.with_task(weights=lifted_dmp.weights - rng.normal(0.0, 30.0, (20, 2)))
+    cert = certify(dmp, CROSSING, stride=SCREENED)
+    t = np.linspace(0, cert.t_end, int(round(cert.t_end / dmp.tau * 40_000)) + 1)
+    y, _ = reference_motion(dmp, t, rtol=1e-10)
+    true_min = CROSSING.h(y, t).min()
+    assert cert.lower_bound <= true_min
+    assert cert.min_h >= true_min - 1e-9
+    if true_min > 0:
+        assert true_min - cert.lower_bound < 5e-3
+    uniform = certify(dmp, CROSSING, stride=1)
+    assert uniform.n_evaluated == uniform.n_samples
+    assert cert.certified >= uniform.certified  # what the uniform certificate certifies, this one does
+
+
+@pytest.mark.parametrize("name", ["wall.yaml", "fidelity.yaml", "cone.yaml"])
+def test_what_the_uniform_certificate_certifies_on_the_experiments_the_screened_one_does(name):
+    problem = load_scenario(EXPERIMENTS / name).problem
+    result = solve(problem, method="exact")
+    args = (result.dmp, problem.safe_set, problem.t_end)
+    uniform, screened = certify(*args, stride=1), certify(*args, stride=SCREENED)
+    assert uniform.certified and screened.certified
+    assert 0 <= screened.lower_bound <= uniform.lower_bound
+    assert screened.n_evaluated < uniform.n_evaluated == uniform.n_samples
+
+
+def test_a_joint_space_motion_is_screened_and_judged_as_with_h_everywhere():
+    arm = toy_arm()
+    safe = JointSafeSet(arm, world=SafeSet(avoid=[Sphere([0.6, 0.0, 0.3], 0.05)]), blend=0.01)
+    lift = DMP(n_basis=20).fit(*min_jerk_demo([-1.0, -0.6, 0.8], [1.0, -0.6, 0.8], duration=1.0))
+    through = DMP(n_basis=20).fit(*min_jerk_demo([-1.0, -0.3, 0.8], [1.0, -0.3, 0.8], duration=1.0))
+    for dmp in (lift, through):
+        screened, uniform = certify(dmp, safe), certify(dmp, safe, stride=1)
+        assert screened.n_evaluated < uniform.n_evaluated
+        assert screened.certified == uniform.certified
+        assert screened.lower_bound <= uniform.lower_bound
+        t = np.linspace(0, screened.t_end, 60_001)
+        y, _ = reference_motion(dmp, t, rtol=1e-10)
+        assert screened.lower_bound <= safe.h(y, t).min()
+    assert certify(lift, safe).certified and not certify(through, safe).certified
