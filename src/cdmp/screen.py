@@ -24,8 +24,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .safe_set import SafeSet
-
 STRIDE = 16
 """Samples between the first evaluations of ``h`` where screening pays (:func:`first_stride`)."""
 SPLIT = 4
@@ -46,6 +44,8 @@ def first_stride(safe_set):
     once, nothing screened): a Cartesian :class:`~cdmp.SafeSet`'s few SDFs cost less on every
     sample than the screening's bookkeeping does; a joint-space set's ``h`` goes through the
     forward kinematics of every sphere of the arm."""
+    from .safe_set import SafeSet  # here: safe_set imports CasADi, which `import cdmp` does not
+
     return 1 if isinstance(safe_set, SafeSet) else STRIDE
 
 
