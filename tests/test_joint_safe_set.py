@@ -274,9 +274,11 @@ def test_a_thin_obstacle_between_samples_is_not_certified_because_h_is_not_1_lip
     assert safe.lipschitz == pytest.approx(np.sqrt(8))
     assert safe.h(q[k : k + 1], t[k])[0] < 0  # the motion truly passes through the ball
 
+    assert safe.h(q[::2], t[::2]).min() > 0  # no sample of the certificate's grid sees it
     cert = certify(dmp, safe)
-    assert not cert.certified
-    assert cert.min_h > 0 and "too thin to prove" in cert.reason
+    assert not cert.certified and cert.refinements > 0
+    # the stretch is not proved, and the grid of half the step over it finds the crossing
+    assert cert.min_h < 0 and "leaves the safe set" in cert.reason and cert.t_min == pytest.approx(t[k])
     # had the proof taken h to be 1-Lipschitz in q, as a Cartesian h is, it would have certified
     wrong = certify(dmp, ClaimsOne(arm, world=thin))
     assert wrong.certified

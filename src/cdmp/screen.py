@@ -50,7 +50,18 @@ def first_stride(safe_set):
 
 
 def screen(
-    h, y, t, lipschitz, speed, level=0.0, slack=0.0, within=None, stride=STRIDE, split=SPLIT, todo=None
+    h,
+    y,
+    t,
+    lipschitz,
+    speed,
+    level=0.0,
+    slack=0.0,
+    within=None,
+    stride=STRIDE,
+    split=SPLIT,
+    todo=None,
+    groups=1,
 ):
     """Lower bounds of ``h`` along a sampled motion, exact wherever they could be below ``level``.
 
@@ -77,11 +88,15 @@ def screen(
     todo : array of bool, shape (n,), optional
         Only these samples are screened (their bounds are still sound elsewhere, but may be
         anything there); default all.
+    groups : int
+        The samples form this many consecutive groups of equal size, and a group with an
+        evaluated ``h`` below ``level`` is screened no further: it is known to fall below it.
 
     Returns
     -------
     Screening
-        ``lower >= level`` (finite) at every sample of ``todo`` that is not evaluated.
+        ``lower >= level`` (finite) at every sample of ``todo`` that is not evaluated, in every
+        group that is not known to fall below ``level``.
     """
     n = len(t)
     slack = np.broadcast_to(np.asarray(slack, dtype=float), (n,))
@@ -118,6 +133,9 @@ def screen(
             j = E[np.argmin(lower[E])]
             floor = max(level, min(floor, lower[j] - within * slack[j]))
         short = ~(np.isfinite(lower[pending]) & (lower[pending] >= floor)) & ~evaluated[pending]
+        if groups > 1:
+            below = (evaluated & ~(values >= level)).reshape(groups, -1).any(axis=1)
+            short &= ~below[pending // (n // groups)]
         # the windows (left, right) holding a sample whose bound is short: split each
         lo, hi = left[short], right[short]
         new = np.unique(lo[:, None] + (hi - lo)[:, None] * np.arange(1, split) // split)

@@ -20,11 +20,16 @@ import numpy as np
 
 from ..certify import certify
 from ..result import Result
+from ..screen import first_stride, screen
 from ._status import Outcome, time_limit_status
 
 BLOCKING_COSINE = 0.7
 """|cos| of the angle between the gradient of ``h`` and the motion above which the path counts as
 blocked (45 degrees)."""
+CLEARING_STRIDE = 8
+"""Points between the first evaluations of ``h`` on a shifted stretch (:func:`_smallest_clearings`),
+where most amplitudes fail; times :func:`~cdmp.screen.first_stride` (16 for an arm): where ``h`` is
+costly the screening of the whole stretch rejects an amplitude for less."""
 LARGE_PROBLEM = 64
 """Entries of ``zeta`` from which the exact method runs BLAS on one thread through threadpoolctl,
 where NumPy's own OpenBLAS cannot be told directly (:func:`one_blas_thread`)."""
@@ -294,20 +299,37 @@ def path_is_blocked(problem, responses, nominal=None, h=None):
     return abs(worst.grad @ v_j) / (v * g) > BLOCKING_COSINE
 
 
-def _smallest_clearing(safe, y, t, u, amplitudes, level, stride=8):
-    """The smallest of the increasing ``amplitudes`` for which ``h(y + a u, t) >= level`` on the
-    whole stretch ``y`` (n, d) at times ``t`` (n,), or ``None``. Every amplitude is first tried on
-    every ``stride``-th point (one that fails there fails), then the survivors on all of them: the
-    same answer as every amplitude on every point, with a fraction of the evaluations of ``h`` (an
-    arm's h costs about 100 times a point's)."""
+def _smallest_clearings(safe, y, t, directions, amplitudes, level):
+    """For each of the ``directions`` (k, d), the smallest of the increasing ``amplitudes`` for
+    which ``h(y + a u, t) >= level`` on the whole stretch ``y`` (n, d) at times ``t`` (n,), or
+    ``None``; list of k.
 
-    def clears(a, rows):
-        shifted = (y[rows][None] + a[:, None, None] * u).reshape(-1, y.shape[1])
-        return safe.h(shifted, np.tile(t[rows], len(a))).reshape(len(a), -1).min(axis=1) >= level
-
-    survivors = amplitudes[clears(amplitudes, slice(None, None, stride))]
-    cleared = survivors[clears(survivors, slice(None))] if survivors.size else survivors
-    return cleared[0] if cleared.size else None
+    Every amplitude is first tried on a few points (:data:`CLEARING_STRIDE`; one that fails
+    there fails); then the smallest one left of every direction is checked on the whole stretch,
+    screened (:func:`~cdmp.screen.screen`, the stretches of all directions one after the other:
+    its bounds hold between any two points), and the next one left where it fails. The answer is
+    that of ``h`` at every point, with few evaluations and few calls of ``h`` (an arm's costs
+    1-2 ms a call and about 10 us a point)."""
+    k, d = directions.shape
+    stride, L = first_stride(safe), float(safe.lipschitz)
+    rows = slice(None, None, CLEARING_STRIDE * stride)
+    shifts = directions[:, None, :] * amplitudes[None, :, None]  # (k, m, d)
+    first = (y[rows][None, None] + shifts[:, :, None, :]).reshape(-1, d)
+    h_first = safe.h(first, np.tile(t[rows], k * len(amplitudes))).reshape(k, len(amplitudes), -1)
+    left = h_first.min(axis=2) >= level
+    found = [None] * k
+    while True:
+        tried = [(i, int(np.argmax(left[i]))) for i in range(k) if found[i] is None and left[i].any()]
+        if not tried:
+            return found
+        points = np.concatenate([y + shifts[i, j] for i, j in tried])
+        lower = screen(
+            safe.h, points, np.tile(t, len(tried)), L, safe.speed, level=level, stride=stride, groups=len(tried)
+        ).lower
+        for (i, j), clear in zip(tried, lower.reshape(len(tried), -1).min(axis=1) >= level):
+            if clear:
+                found[i] = amplitudes[j]
+            left[i, j] = False
 
 
 def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
@@ -345,11 +367,9 @@ def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
     ramp = max(0.1 * dmp.tau, 0.5 * (R.t[b_idx] - R.t[a_idx]))
     A = R.Phi
     AtA = A.T @ A + 1e-9 * np.trace(A.T @ A) / A.shape[1] * np.eye(A.shape[1])
-    candidates = []
-    for u in _perpendicular_directions(v_nom[j], grad):
-        a = _smallest_clearing(safe, y_nom[window], R.t[window], u, amplitudes, 4 * problem.delta)
-        if a is not None:
-            candidates.append((a, u))
+    directions = np.asarray(_perpendicular_directions(v_nom[j], grad))
+    clearing = _smallest_clearings(safe, y_nom[window], R.t[window], directions, amplitudes, 4 * problem.delta)
+    candidates = [(a, u) for a, u in zip(clearing, directions) if a is not None]
     for a, u in sorted(candidates, key=lambda c: c[0])[:max_detours]:
         D = _smooth_window(R.t, R.t[a_idx], R.t[b_idx], ramp)[:, None] * (1.2 * a * u)
         guesses.append(np.linalg.solve(AtA, A.T @ (-D)))
