@@ -40,10 +40,11 @@ The certificate never looks at a solver's internals: it re-integrates the DMP OD
    ``|y(t) - g| <= max(W(T), beta s(T) max|w| / (tau mu)) / sqrt(lambda_min(P)) =: R``, and the
    ball of radius ``R`` around ``g`` is checked against the safe set for all ``t >= T`` with
    :meth:`SafeSet.tail_lower_bound`.
-5. **A later T where the ball is too large.** ``T`` is the motion's ``t_end`` unless that ball is
-   not proved safe while everything before is; then items 1-4 are run again on ``[0, t_end +
-   tau]``, at most :data:`EXTENSIONS` times (the forcing bound in ``R`` falls by ``exp(-alpha_s)``
-   each time). The motion judged, and ``goal_error``, are still those at ``t_end``.
+5. **A later T where the ball is too large.** ``T`` is the motion's ``t_end`` unless the ball
+   there is not proved safe; then the ball at ``T + tau`` is tried, at most :data:`EXTENSIONS`
+   times (the forcing bound in ``R`` falls by ``exp(-alpha_s)`` each time), and items 1-3 prove
+   ``[0, T]`` for the first ``T`` whose ball is proved safe (else the last tried). The motion
+   judged, and ``goal_error``, are still those at ``t_end``.
 """
 
 from __future__ import annotations
@@ -189,16 +190,22 @@ the smallest bound at an evaluated sample (not only where it is below 0), so tha
 ``lower_bound`` says how safe the motion is, not only that it is."""
 
 
-class _Level(NamedTuple):
-    """One grid of the certificate: its times (n,), positions and velocities (n, d), step,
-    integration error, largest acceleration bound, the samples it screens (bool (n,)) and its
-    screening of ``h``."""
+class _Run(NamedTuple):
+    """RK4 on a uniform grid: times (n,), positions and velocities (n, d), step, and integration
+    error (estimated against the run of twice the step)."""
 
     t: np.ndarray
     y: np.ndarray
     yd: np.ndarray
     dt: float
     err: float
+
+
+class _Level(NamedTuple):
+    """One grid of the proof: its run, largest acceleration bound, the samples it screens (bool
+    (n,)) and its screening of ``h``."""
+
+    run: _Run
     acc: float
     todo: np.ndarray
     screening: Screening
@@ -209,12 +216,10 @@ class _Level(NamedTuple):
         return self.todo & ~(self.screening.lower >= 0)
 
 
-def _prove(dmp, safe_set, t_end, steps_per_tau, previous, todo, stride):
-    """Screen the motion's ``h`` on the grid of ``steps_per_tau`` RK4 steps per ``tau`` (items 1
-    and 2 of the module docstring) at the samples ``todo`` (all if ``None``); ``previous`` is the
-    run at twice the step, ``(y, yd)`` on its grid, for the integration error."""
+def _run(dmp, t_end, steps_per_tau, previous):
+    """:class:`_Run` on ``[0, t_end]`` with ``steps_per_tau`` RK4 steps per ``tau``; ``previous``
+    is the run at twice the step, ``(y, yd)`` on its grid (item 1 of the module docstring)."""
     t, y, yd, _ = dmp.rollout(t_end, steps_per_tau, acceleration=False)
-    dt = t[1] - t[0]
     y_prev, yd_prev = previous
     # the Euclidean norm over the dimensions, since err bounds distances (the drop of h between
     # samples, the tail ball): in d dimensions the largest coordinate can be sqrt(d) times smaller
@@ -222,15 +227,21 @@ def _prove(dmp, safe_set, t_end, steps_per_tau, previous, todo, stride):
         np.linalg.norm(y[::2] - y_prev, axis=1).max(),
         dmp.tau * np.linalg.norm(yd[::2] - yd_prev, axis=1).max(),
     )
-    speed = np.sqrt(np.einsum("ij,ij->i", yd, yd))
-    acc = local_acceleration_bound(dmp, y, yd, t, dt, err)
-    L = float(safe_set.lipschitz)
+    return _Run(t, y, yd, t[1] - t[0], err)
+
+
+def _prove(dmp, safe_set, run, todo, stride):
+    """Screen ``h`` on the grid of ``run`` at the samples ``todo`` (all if ``None``), each sample
+    standing for the stretch of ``dt/2`` around it (item 2 of the module docstring)."""
+    speed = np.sqrt(np.einsum("ij,ij->i", run.yd, run.yd))
+    acc = local_acceleration_bound(dmp, run.y, run.yd, run.t, run.dt, run.err)
+    L, dt, err = float(safe_set.lipschitz), run.dt, run.err
     drop = L * ((speed + err / dmp.tau) * dt / 2 + acc * dt**2 / 8 + err) + safe_set.speed * dt / 2
     screening = screen(
-        safe_set.h, y, t, L, safe_set.speed, slack=drop, within=WITHIN, stride=stride, todo=todo
+        safe_set.h, run.y, run.t, L, safe_set.speed, slack=drop, within=WITHIN, stride=stride, todo=todo
     )
-    todo = np.ones(len(t), dtype=bool) if todo is None else todo
-    return _Level(t, y, yd, dt, err, float(acc.max()), todo, screening)
+    todo = np.ones(len(run.t), dtype=bool) if todo is None else todo
+    return _Level(run, float(acc.max()), todo, screening)
 
 
 def _finer(unproved):
@@ -243,20 +254,29 @@ def _finer(unproved):
     return todo
 
 
-def _levels(dmp, safe_set, t_end, steps_per_tau, previous, stride):
-    """The grids of the proof on ``[0, t_end]``: the first of ``steps_per_tau`` steps per ``tau``,
-    each next one of half the step over the stretches the one before could not prove, while
-    ``h`` at their samples is positive (a finer grid cannot prove a stretch around a sample
-    outside the safe set), at most :data:`MAX_REFINEMENTS` of them; list of :class:`_Level`."""
-    levels = [_prove(dmp, safe_set, t_end, steps_per_tau, previous, None, stride)]
+def _levels(dmp, safe_set, run, stride):
+    """The grids of the proof over ``run``'s interval: ``run``'s own, then each of half the step
+    of the one before over the stretches it could not prove, while ``h`` at their samples is
+    positive (a finer grid cannot prove a stretch around a sample outside the safe set), at most
+    :data:`MAX_REFINEMENTS` of them; list of :class:`_Level`."""
+    t_end, steps_per_tau = run.t[-1], int(round(dmp.tau / run.dt))
+    levels = [_prove(dmp, safe_set, run, None, stride)]
     while len(levels) <= MAX_REFINEMENTS:
         unproved = levels[-1].unproved
         if not unproved.any() or not np.all(levels[-1].screening.h[unproved] > 0):
             break
-        run = (levels[-1].y, levels[-1].yd)
-        finer = _finer(unproved)
-        levels.append(_prove(dmp, safe_set, t_end, steps_per_tau << len(levels), run, finer, stride))
+        previous = levels[-1].run
+        run = _run(dmp, t_end, steps_per_tau << len(levels), (previous.y, previous.yd))
+        levels.append(_prove(dmp, safe_set, run, _finer(unproved), stride))
     return levels
+
+
+def _tail(dmp, safe_set, run):
+    """The radius of the ball around the goal that holds the motion after the end of ``run``,
+    and the lower bound of ``h`` over it from then on (item 4 of the module docstring)."""
+    x_end = np.stack([run.y[-1] - dmp.goal, dmp.tau * run.yd[-1]])
+    radius = state_bound(dmp, x_end, run.t[-1]) + run.err
+    return radius, safe_set.tail_lower_bound(dmp.goal, run.t[-1], radius)
 
 
 def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3, stride=None):
@@ -283,7 +303,7 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     -------
     Certificate
         With the motion it judged (``motion``, on the grid of ``samples_per_tau / 2`` steps per
-        ``tau``).
+        ``tau``, on ``[0, t_end]``).
     """
     t_end = max(3.0 * dmp.tau, 0.0 if t_end is None else float(t_end))
     half = samples_per_tau // 2
@@ -291,20 +311,15 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     t_end = dmp._grid(t_end, half)[1] * dmp.tau / half
     stride = first_stride(safe_set) if stride is None else stride
     for k in range(EXTENSIONS + 1):
-        cert = _certificate(dmp, safe_set, t_end, t_end + k * dmp.tau, half, goal_tolerance, stride)
-        proved_until_tail = cert.lower_bound >= 0 and cert.goal_error <= goal_tolerance
-        if cert.certified or not (proved_until_tail and np.isfinite(cert.tail_radius)):
+        horizon = t_end + k * dmp.tau
+        tc, yc, ydc, yddc = dmp.rollout(horizon, half)
+        base = _run(dmp, horizon, 2 * half, (yc, ydc))
+        radius, tail = _tail(dmp, safe_set, base)
+        if tail >= 0 or not np.isfinite(radius):
             break
-    return cert
-
-
-def _certificate(dmp, safe_set, t_end, horizon, half, goal_tolerance, stride):
-    """:func:`certify` with the sampled interval ``[0, horizon]`` (``horizon >= t_end`` a whole
-    number of coarse steps), the goal error at ``t_end`` and the motion on ``[0, t_end]``."""
-    tc, yc, ydc, yddc = dmp.rollout(horizon, half)
-    levels = _levels(dmp, safe_set, horizon, 2 * half, (yc, ydc), stride)
+    levels = _levels(dmp, safe_set, base, stride)
     n_motion = int(round(t_end / (tc[1] - tc[0]))) + 1
-    base, last = levels[0], levels[-1]
+    last = levels[-1]
     err = base.err
     L = float(safe_set.lipschitz)
 
@@ -315,31 +330,29 @@ def _certificate(dmp, safe_set, t_end, horizon, half, goal_tolerance, stride):
         j = int(j[np.argmin(values[j])])
         return (-np.inf if np.isnan(values[j]) else values[j]), lv, j
 
-    _, lv_min, j_min = min((smallest(lv, lv.screening.h, lv.screening.evaluated) for lv in levels),
-                           key=lambda c: c[0])
+    _, lv_min, j_min = min(
+        (smallest(lv, lv.screening.h, lv.screening.evaluated) for lv in levels), key=lambda c: c[0]
+    )
     pieces = [(lv, lv.todo & ~lv.unproved) for lv in levels[:-1]] + [(last, last.todo)]
-    _, lv_low, j_low = min((smallest(lv, lv.screening.lower, m) for lv, m in pieces if m.any()),
-                           key=lambda c: c[0])
+    _, lv_low, j_low = min(
+        (smallest(lv, lv.screening.lower, m) for lv, m in pieces if m.any()), key=lambda c: c[0]
+    )
     lower_bound = float(lv_low.screening.lower[j_low])
     min_h = float(lv_min.screening.h[j_min])
     n_evaluated = int(sum(lv.screening.evaluated.sum() for lv in levels))
     finite = np.all([np.isfinite(lv.screening.lower[lv.todo]).all() for lv in levels])
-
-    x_end = np.stack([base.y[-1] - dmp.goal, dmp.tau * base.yd[-1]])
-    radius = state_bound(dmp, x_end, horizon) + err
-    tail = safe_set.tail_lower_bound(dmp.goal, horizon, radius)
     goal_error = float(np.linalg.norm(base.y[2 * (n_motion - 1)] - dmp.goal))
 
     refined = (
         f"; where that did not prove it, on grids of step down to dt / {2 ** (len(levels) - 1)} "
-        f"(integration error there at most {last.err:.2g})"
+        f"(integration error there at most {last.run.err:.2g})"
         if len(levels) > 1
         else ""
     )
     between = (
         f"h is {L:.4g}-Lipschitz in x and {safe_set.speed:.3g}-Lipschitz in t; every time is within "
         f"dt/2 = {base.dt / 2:.3g} s of one of {len(base.t)} samples, where the acceleration is at "
-        f"most {base.acc:.3g} and the integration error (estimated by step doubling) at most "
+        f"most {levels[0].acc:.3g} and the integration error (estimated by step doubling) at most "
         f"{err:.2g}; h was evaluated at {n_evaluated} samples and bounded at the others from the "
         f"nearest evaluated ones{refined}; so h >= {lower_bound:.4g} on [0, {horizon:.4g}] s"
     )
@@ -355,13 +368,13 @@ def _certificate(dmp, safe_set, t_end, horizon, half, goal_tolerance, stride):
         certified = False
         if min_h < 0:
             reason = (
-                f"the motion leaves the safe set: h = {min_h:.4g} at t = {lv_min.t[j_min]:.4g} s, "
-                f"y = {np.round(lv_min.y[j_min], 4).tolist()}"
+                f"the motion leaves the safe set: h = {min_h:.4g} at t = {lv_min.run.t[j_min]:.4g} s, "
+                f"y = {np.round(lv_min.run.y[j_min], 4).tolist()}"
             )
         else:
             reason = (
                 f"the safety margin is too thin to prove: h >= {min_h:.3g} at every sample "
-                f"but only h >= {lower_bound:.3g} between samples near t = {lv_low.t[j_low]:.4g} s"
+                f"but only h >= {lower_bound:.3g} between samples near t = {lv_low.run.t[j_low]:.4g} s"
             )
     elif goal_error > goal_tolerance:
         certified = False
@@ -379,8 +392,8 @@ def _certificate(dmp, safe_set, t_end, horizon, half, goal_tolerance, stride):
         certified=certified,
         reason=reason,
         min_h=min_h,
-        t_min=float(lv_min.t[j_min]),
-        y_min=lv_min.y[j_min].tolist(),
+        t_min=float(lv_min.run.t[j_min]),
+        y_min=lv_min.run.y[j_min].tolist(),
         lower_bound=lower_bound,
         t_end=float(horizon),
         n_samples=len(base.t),

@@ -122,6 +122,7 @@ def screen(
     while new.size:
         values[new] = h(y[new], t[new])
         evaluated[new] = True
+        lower[new] = values[new] - slack[new]  # screened or not: its own bound is the best
         E = np.flatnonzero(evaluated)
         right = E[np.minimum(np.searchsorted(E, pending), len(E) - 1)]
         left = E[np.maximum(np.searchsorted(E, pending, side="right") - 1, 0)]
