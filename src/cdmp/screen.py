@@ -100,11 +100,13 @@ def screen(
     """
     n = len(t)
     slack = np.broadcast_to(np.asarray(slack, dtype=float), (n,))
+    if stride == 1 and todo is None:
+        values = h(y, t)
+        return Screening(values - slack, values, np.ones(n, dtype=bool))
     if stride == 1:
-        evaluated = np.ones(n, dtype=bool) if todo is None else todo
         values = np.full(n, np.nan)
-        values[evaluated] = h(y[evaluated], t[evaluated])
-        return Screening(values - slack, values, evaluated)
+        values[todo] = h(y[todo], t[todo])
+        return Screening(values - slack, values, todo)
     first = np.zeros(n, dtype=bool)
     first[::stride] = first[-1] = True
     if todo is not None:
