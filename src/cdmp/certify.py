@@ -58,6 +58,18 @@ import numpy as np
 from .dmp import _system_matrix, phase
 from .screen import Screening, first_stride, screen
 
+EXTENSIONS = 2
+"""Times the sampled interval is extended by ``tau`` when the ball that holds the motion after its
+end is not proved safe (module docstring, item 5): the forcing that keeps that ball large decays
+by ``exp(-alpha_s)`` over each ``tau``."""
+MAX_REFINEMENTS = 3
+"""Times the certificate halves its step where a stretch is not proved but ``h`` at its samples is
+positive (item 3 of the module docstring): the grid there is at most 8 times finer."""
+WITHIN = 2.0
+"""``h`` is evaluated wherever a stretch's bound is more than this many drops between samples below
+the smallest bound at an evaluated sample (not only where it is below 0), so that
+``lower_bound`` says how safe the motion is, not only that it is."""
+
 
 class Motion(NamedTuple):
     """A motion sampled on a uniform grid: times (n,), position, velocity, acceleration (n, d)."""
@@ -173,21 +185,6 @@ def local_acceleration_bound(dmp, y, yd, t, dt, err):
     x = np.sqrt(np.einsum("ij,ij->i", e, e) + dmp.tau**2 * np.einsum("ij,ij->i", yd, yd))
     x = (x + err + F * dt / (2 * dmp.tau)) * np.exp(norm_A * dt / 2)
     return ((dmp.alpha_z * dmp.beta_z + dmp.alpha_z) * x + F) / dmp.tau**2
-
-
-EXTENSIONS = 2
-"""Times the sampled interval is extended by ``tau`` when the ball that holds the motion after its
-end is not proved safe (module docstring, item 5): the forcing that keeps that ball large decays
-by ``exp(-alpha_s)`` over each ``tau``."""
-MAX_REFINEMENTS = 3
-"""Times the certificate halves its step where a stretch is not proved but ``h`` at its samples is
-positive (item 3 of the module docstring): the grid there is at most 8 times finer."""
-
-
-WITHIN = 2.0
-"""``h`` is evaluated wherever a stretch's bound is more than this many drops between samples below
-the smallest bound at an evaluated sample (not only where it is below 0), so that
-``lower_bound`` says how safe the motion is, not only that it is."""
 
 
 class _Run(NamedTuple):

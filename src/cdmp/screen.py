@@ -8,9 +8,9 @@ bounds ``h`` at every other sample ``i`` of the motion:
 The distance ``|y_i - y_j|`` is that of the two samples themselves (the motion is known at every
 sample; only ``h`` is costly), so the bound needs no estimate of how far the motion travels.
 :func:`screen` evaluates ``h`` on every ``stride``-th sample, bounds every other sample from the
-two evaluated samples around it (the larger bound), and bisects each window between consecutive
-evaluated samples in which a bound is below the level, until the window has no sample left to
-evaluate. A sample whose ``h`` is below the level therefore always ends up evaluated (its bound is
+two evaluated samples around it (the larger bound), and splits each window between consecutive
+evaluated samples in which a bound is below the level (evaluating the samples between its
+parts), until the window has no sample left to evaluate. A sample whose ``h`` is below the level therefore always ends up evaluated (its bound is
 below its ``h``), and a sample that is never evaluated has a bound at or above the level.
 
 A sample may also stand for a stretch of time around it: ``slack`` (n,) is then subtracted from
