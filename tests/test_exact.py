@@ -5,16 +5,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import min_jerk_arc, reference_motion
+from conftest import min_jerk_arc, min_jerk_demo, reference_motion
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from toy_robot import toy_arm
 
 import cdmp
 from cdmp import DMP, Box, Limits, Moving, Problem, SafeSet, Sphere, ViaPoint, solve
+from cdmp.joint_safe_set import JointSafeSet
 from cdmp.scenario import load_scenario
 from cdmp.solvers import Outcome
-from cdmp.solvers.exact import Planner
-from cdmp.solvers.exact._exchange import Task
+from cdmp.solvers.exact import Planner, _exchange
+from cdmp.solvers.exact._exchange import Task, violated_points
 from cdmp.solvers.shared import path_is_blocked
 
 EXPERIMENTS = Path(cdmp.__file__).resolve().parent / "experiments"
@@ -387,3 +389,35 @@ def test_sqp_iterates_that_return_to_an_earlier_one_stop_as_a_cycle_and_convergi
     assert not any(stops([[0, 0], [646, 0], [646.77, 0], [646.49, 0], [646.46, 0], [646.4601, 0]]))
     # oscillating convergence towards 0: each iterate is nearer, none returns
     assert not any(stops([[(-0.5) ** k, 0] for k in range(25)]))
+
+
+# ------------------------------------------------------------------ screened dense checks
+
+
+def test_screened_dense_checks_find_the_points_and_values_of_h_evaluated_everywhere(monkeypatch):
+    """An arm's dense check evaluates h only where it may be below the level the loop reads; the
+    violated points, their margins, and h there are those of h at every grid point."""
+    safe = JointSafeSet(toy_arm(), world=SafeSet(avoid=[Sphere([0.6, 0.0, 0.3], 0.05)]), blend=0.01)
+    dmp = DMP(n_basis=20).fit(*min_jerk_demo([-1.0, -0.3, 0.8], [1.0, -0.3, 0.8], duration=1.0))
+    problem = Problem(dmp, safe)
+    planner = Planner(problem)
+    rng = np.random.default_rng(0)
+    for Z in (np.zeros_like(dmp.weights), rng.normal(0.0, 2.0, dmp.weights.shape)):
+        task = Task(problem, planner.R, planner.coarse, planner.samples_per_tau)
+        screened, h = task.margins(Z)
+        with monkeypatch.context() as m:
+            m.setattr(_exchange, "first_stride", lambda safe_set: 1)
+            everywhere, h_all = task.margins(Z)
+            nominal = Task(problem, planner.R, planner.coarse, planner.samples_per_tau).nominal_check
+        low = h_all < 0.5 * problem.delta
+        assert low.any()  # the nominal motion passes through the obstacle
+        np.testing.assert_array_equal(h[low], h_all[low])
+        assert np.all(h[~low] >= 0.5 * problem.delta) and np.all(h <= h_all + 1e-12)
+        np.testing.assert_array_equal(screened < 0, everywhere < 0)
+        np.testing.assert_array_equal(screened[screened < 0], everywhere[everywhere < 0])
+        assert violated_points(screened, per_run=8) == violated_points(everywhere, per_run=8)
+    # and the nominal check reads h exactly below 2 delta, for the detours and `blocked`
+    low = nominal[1] < 2 * problem.delta
+    np.testing.assert_array_equal(task.nominal_check[1][low], nominal[1][low])
+    assert np.all(task.nominal_check[1][~low] >= 2 * problem.delta)
+    assert task.blocked == path_is_blocked(problem, planner.R, task.nominal, nominal[1])
