@@ -22,7 +22,9 @@ The certificate never looks at a solver's internals: it re-integrates the DMP OD
    evaluates ``h`` at every sample. :func:`cdmp.screen.screen` evaluates ``h`` at every
    :data:`~cdmp.screen.STRIDE`-th sample, bounds each stretch from the evaluated samples on
    either side, and refines (evaluates more samples in) every window between evaluated samples
-   that holds a stretch whose bound is below 0, down to every sample. So every stretch is proved by this bound from an evaluated
+   that holds a stretch whose bound is below 0 (or more than :data:`WITHIN` drops below the
+   smallest bound at an evaluated sample, so that ``lower_bound`` stays informative), down to
+   every sample. So every stretch is proved by this bound from an evaluated
    sample (what is certified is proved), and a stretch that the every-sample bound proves is
    proved here too, at the latest once its own sample is evaluated (what the uniform certificate
    certifies, this one does). ``min_h``, ``t_min`` and ``y_min`` are over the samples evaluated;
@@ -94,8 +96,8 @@ class Certificate:
         its grids), at time ``t_min`` and position ``y_min``.
     lower_bound : float
         Proved lower bound of ``h`` over the continuous motion on ``[0, t_end]``: what the proof
-        needed (``h`` is evaluated only until each stretch's bound is ``>= 0``), not the
-        tightest bound there is.
+        needed (``h`` is evaluated only until each stretch's bound is ``>= 0`` and within
+        :data:`WITHIN` drops of the smallest), not the tightest bound there is.
     n_samples, dt : int, float
         Samples and step of the certificate's grid.
     n_evaluated : int
