@@ -69,8 +69,9 @@ def test_block_stacking_goal_is_over_the_taller_stack_and_the_nominal_hits_the_n
 
 
 def test_the_panda_drawing_is_certified_only_with_the_pen_on_the_board_and_the_arm_clear(mujoco):
-    # not certified today (the certificate cannot prove the thin margin between its samples); the
-    # test holds whatever the solver returns to the experiment's rules, with a short time limit
+    # certified when the solve ends in time (the certificate proves the thin margin near the board
+    # on a finer grid); the test holds whatever the solver returns to the experiment's rules, with
+    # a short time limit
     from cdmp.shapes import NUMPY
 
     scenario = load_scenario(EXPERIMENTS / "panda_drawing.yaml")
