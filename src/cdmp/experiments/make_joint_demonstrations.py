@@ -9,10 +9,11 @@ and its parameter follows the rest-to-rest minimum-jerk profile of time, so the 
 ends at rest. No tremor is added: the experiments are about the arm's clearance, not the fit.
 
 The drawing and the block stacking are the exceptions: a pen kept on a board and a gripper over a
-stack are set by tool points, so their joint poses come from an inverse kinematics (:func:`ik`):
-SciPy's bounded least squares on the tool point of the Panda's own FK, started at the previous
-solution and pulled weakly (1e-2) towards the ready pose, so that the hand keeps pointing down
-and the drawing's joint path is as smooth as the pen's. The stacking's path then goes through its
+stack are set by tool points, so their joint poses come from the library's inverse kinematics
+(:class:`cdmp.robots.ik.ToolIK`, the one a scenario's Cartesian demonstration goes through): the
+pose nearest the Panda's ready pose that puts the tool point on the target, 0.1 rad inside the
+joint limits, each search started at the previous pose, so that the hand keeps pointing down and
+the drawing's joint path is as smooth as the pen's. The stacking's path then goes through its
 three poses like the others (:func:`block_stacking`), and its new goal, over the taller stack, is
 printed for the scenario file.
 
@@ -67,7 +68,8 @@ DEMONSTRATIONS = {
 }
 """File name -> (duration in s, the joint poses (7,) the path passes through, in order)."""
 
-PANDA_READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+JOINT_MARGIN = 0.1
+"""How far (rad) the IK's poses keep inside the Panda's joint limits."""
 BOARD = {"center": np.array([0.45, 0.0, 0.30]), "half": np.array([0.10, 0.08]), "corner_radius": 0.02}
 """The rectangle the pen draws on the board z = 0.30 m, counter-clockwise seen from above, from the
 middle of its near edge back to it."""
@@ -108,33 +110,12 @@ def drawing(duration=4.0, rate=100.0):
     """The Panda drawing the board's rectangle with the pen: ``t`` (n,), ``q`` (n, 7) and the IK's
     largest tool-point error (m)."""
     from cdmp.robots import load_robot
-    from cdmp.shapes import NUMPY
+    from cdmp.robots.ik import ToolIK
 
-    arm = load_robot("panda", tool=PEN)
     t = np.linspace(0.0, duration, int(round(duration * rate)) + 1)
     targets = rounded_rectangle(minimum_jerk(t / duration), **BOARD)
-    path = ik(arm, targets)
-    return t, path, float(np.linalg.norm(arm.tool_point(NUMPY, path) - targets, axis=1).max())
-
-
-def ik(arm, targets, q=PANDA_READY):
-    """Joint poses (n, 7) putting the arm's tool point on each of ``targets`` (n, 3) in turn, each
-    started at the one before (the first at ``q``) and kept 0.1 rad inside the joint limits."""
-    from scipy.optimize import least_squares
-
-    from cdmp.shapes import NUMPY
-
-    path = []
-    for target in targets:
-        q = least_squares(
-            lambda v, y=target: np.r_[arm.tool_point(NUMPY, v[None])[0] - y, 1e-2 * (v - PANDA_READY)],
-            q,
-            bounds=(arm.lower + 0.1, arm.upper - 0.1),
-            xtol=1e-12,
-            ftol=1e-12,
-        ).x
-        path.append(q)
-    return np.array(path)
+    path = ToolIK(load_robot("panda", tool=PEN), joint_margin=JOINT_MARGIN).solve(targets)
+    return t, path.q, path.max_error
 
 
 STACKING = {
@@ -152,9 +133,10 @@ three (top at 0.35 m), so the new goal is 5 cm higher."""
 def block_stacking(duration=2.5):
     """The Panda's taught pick and place: ``t`` (n,), ``q`` (n, 7), and the new goal (7,)."""
     from cdmp.robots import load_robot
+    from cdmp.robots.ik import ToolIK
 
-    arm = load_robot("panda")
-    poses = ik(arm, [STACKING[k] for k in ("pick", "over", "place", "new_place")])
+    targets = [STACKING[k] for k in ("pick", "over", "place", "new_place")]
+    poses = ToolIK(load_robot("panda"), joint_margin=JOINT_MARGIN).solve(targets).q
     return *joint_path(poses[:3], duration), poses[3]
 
 

@@ -5,7 +5,7 @@
 # new block (the carried block is not modelled). Base frame, metres.
 robot: {model: panda, joint_margin: 0.05}
 demonstration: {file: panda_block_stacking_joints.csv}
-goal: [0.2134, -0.0915, 0.2312, -2.0218, 0.0683, 2.0706, 0.785]
+goal: [0.2136, -0.0907, 0.2311, -2.0212, 0.0682, 2.0711, 0.785]
 safe_set:
   avoid:
     - {type: box, center: [0.5, 0.0, 0.1], half_extents: [0.2, 0.5, 0.1]}            # the table, top at 0.2 m
