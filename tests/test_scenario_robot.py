@@ -125,6 +125,76 @@ def test_an_unknown_robot_model_is_refused_by_the_real_loader(tmp_path):
     assert "scene.yaml: robot.model: robot model file not found" in text and "missing.urdf" in text
 
 
+TWO_LINK_URDF = """<robot name="two">
+  <link name="base"><collision><origin xyz="0 0 0.05"/><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>
+  <link name="upper"><collision><origin xyz="0 0 0.2"/><geometry><box size="0.05 0.05 0.4"/></geometry></collision></link>
+  <link name="lower"><collision><origin xyz="0 0 0.15"/><geometry><box size="0.04 0.04 0.3"/></geometry></collision></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
+    <origin xyz="0 0 0.1"/><axis xyz="0 1 0"/><limit lower="-1.5" upper="1.5" effort="1" velocity="1"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="lower"/>
+    <origin xyz="0 0 0.4"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+</robot>
+"""
+TWO_LINK_MJCF = """<mujoco model="two">
+  <compiler angle="radian"/>
+  <worldbody>
+    <body name="base"><geom type="box" size="0.05 0.05 0.05" pos="0 0 0.05"/>
+      <body name="upper" pos="0 0 0.1"><joint name="shoulder" axis="0 1 0" range="-1.5 1.5"/>
+        <geom type="box" size="0.025 0.025 0.2" pos="0 0 0.2"/>
+        <body name="lower" pos="0 0 0.4"><joint name="elbow" axis="0 1 0" range="-2 2"/>
+          <geom type="box" size="0.02 0.02 0.15" pos="0 0 0.15"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+"""The same two-link arm (a shoulder and an elbow about y) as a URDF and as an MJCF."""
+TWO_LINK = {
+    "demonstration": {"file": "joints.csv"},
+    "safe_set": {"avoid": [{"type": "sphere", "center": [0.6, 0.0, 0.3], "radius": 0.05}]},
+}
+
+
+@pytest.mark.parametrize(
+    "field, name, text", [("urdf", "two.urdf", TWO_LINK_URDF), ("mjcf", "two.xml", TWO_LINK_MJCF)], ids=["urdf", "mjcf"]
+)
+def test_a_robot_is_read_from_a_urdf_or_mjcf_path_relative_to_the_scenario(tmp_path, field, name, text):
+    pytest.importorskip("mujoco")
+    (tmp_path / "arms").mkdir()
+    (tmp_path / "arms" / name).write_text(text)
+    scenario = {**TWO_LINK, "robot": {field: f"arms/{name}"}}
+    loaded = load_scenario(write(tmp_path, scenario, start=(-0.5, 0.3), goal=(0.5, 0.3)))
+    arm = loaded.robot
+    assert arm.joint_names == ["shoulder", "elbow"] and arm.model_file == str(tmp_path / "arms" / name)
+    np.testing.assert_allclose([arm.lower, arm.upper], [[-1.5, -2.0], [1.5, 2.0]])
+    assert isinstance(loaded.problem.safe_set, JointSafeSet)
+
+
+ONE_ROBOT = "robot needs exactly one of 'model' (kinova_gen3, panda or a path), 'urdf' or 'mjcf' (a path)"
+
+
+@pytest.mark.parametrize(
+    "robot, message",
+    [
+        ({"model": "toy3", "urdf": "arm.urdf"}, f"{ONE_ROBOT}, got model and urdf"),
+        ({"urdf": "arm.urdf", "mjcf": "arm.xml"}, f"{ONE_ROBOT}, got urdf and mjcf"),
+        ({"joint_margin": 0.05}, f"{ONE_ROBOT}, got none"),
+        ({"urdf": "arm.xml"}, "robot.urdf must be the path of a .urdf file, got 'arm.xml'"),
+        ({"mjcf": "arm.urdf"}, "robot.mjcf must be the path of a .xml file, got 'arm.urdf'"),
+        ({"urdf": "missing.urdf"}, "robot.urdf: robot model file not found"),
+    ],
+)
+def test_a_robot_named_twice_or_not_at_all_or_by_the_wrong_kind_of_file_exits_2_naming_the_field(
+    tmp_path, capsys, robot, message
+):
+    pytest.importorskip("mujoco")
+    path = write(tmp_path, {**SWEEP, "robot": robot})
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"scene.yaml: {message}" in err and "\n" not in err and not (tmp_path / "r.json").exists()
+
+
 def test_the_gen3_reaches_past_a_box_certified_and_clear_of_it_on_its_real_meshes(tmp_path):
     pytest.importorskip("mujoco")
     from cdmp.robots.mujoco_check import check_motion

@@ -13,11 +13,12 @@ tau), the safe set, the CDMP options and the solver; paths are relative to the Y
     zbf: {gamma: 10.0}
     solver: {method: exact}
 
-With a ``robot:`` block (``model: kinova_gen3 | panda`` or a path; ``tool``, ``joint_margin``,
-``self_collision``, ``tool_safe_set``) the demonstration, ``start`` and ``goal`` are joint vectors
-in the model's joint order, the shapes are in the robot's base frame, and the safe set is a
-:class:`~cdmp.joint_safe_set.JointSafeSet` (joint limits, the arm's spheres clear of the shapes,
-self collision, the tool point's set); the models come from the optional extra ``cdmp[robots]``.
+With a ``robot:`` block (``model: kinova_gen3 | panda`` or a path, or ``urdf: PATH`` / ``mjcf:
+PATH``, exactly one; ``tool``, ``joint_margin``, ``self_collision``, ``tool_safe_set``) the
+demonstration, ``start`` and ``goal`` are joint vectors in the model's joint order, the shapes
+are in the robot's base frame, and the safe set is a :class:`~cdmp.joint_safe_set.JointSafeSet`
+(joint limits, the arm's spheres clear of the shapes, self collision, the tool point's set); the
+models come from the optional extra ``cdmp[robots]``.
 A robot's demonstration may instead be the tool point's path (``demonstration: {file: F, space:
 cartesian}``, ``t,x,y,z``) and its goal a tool point (``goal: {position: [x, y, z]}``), turned
 into joint vectors by the IK of :mod:`cdmp.robots.ik` (:func:`_joint_task`).
@@ -232,12 +233,28 @@ class SolverSpec(_Spec):
     time_limit: Annotated[float, Field(gt=0, le=MAX_ABS)] | None = None
 
 
+ROBOT_SOURCES = {"model": (".urdf", ".xml"), "urdf": (".urdf",), "mjcf": (".xml",)}
+"""The ``robot:`` fields naming the arm, and the endings of the files each may name."""
+
+
 class RobotSpec(_Spec):
-    model: str  # kinova_gen3 | panda | a path to a .urdf or MJCF .xml, relative to the scenario
+    model: str | None = None  # kinova_gen3 | panda | a path to a .urdf or MJCF .xml
+    urdf: str | None = None  # a path, relative to the scenario file, like model's
+    mjcf: str | None = None
     tool: Vector | None = None  # tool point in the flange frame (m)
     joint_margin: Bound = None  # clearance from the joint limits (rad), one or one per joint
     self_collision: bool = True
     tool_safe_set: SafeSetSpec | None = None  # stay inside / avoid, for the tool point
+
+    @model_validator(mode="after")
+    def _one_model(self):
+        given = [f for f in ROBOT_SOURCES if getattr(self, f) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "needs exactly one of 'model' (kinova_gen3, panda or a path), 'urdf' or 'mjcf' (a path), "
+                + (f"got {' and '.join(given)}" if given else "got none")
+            )
+        return self
 
 
 class ScenarioSpec(_Spec):
@@ -716,13 +733,18 @@ def _robot(file, spec):
             f"robot.tool must have 3 coordinates (the tool point in the flange frame, m), "
             f"got {len(spec.tool)}",
         )
-    model = spec.model
-    if model.endswith((".urdf", ".xml")):
+    field = next(f for f in ROBOT_SOURCES if getattr(spec, f) is not None)
+    model = getattr(spec, field)
+    if model.lower().endswith(ROBOT_SOURCES[field]):
         model = str(file.parent / model)
+    elif field != "model":
+        raise ScenarioError(
+            file, f"robot.{field} must be the path of a {' or '.join(ROBOT_SOURCES[field])} file, got {model!r}"
+        )
     try:
         return load_robot(model, tool=spec.tool)
     except (ValueError, OSError) as err:
-        raise ScenarioError(file, f"robot.model: {err}") from None
+        raise ScenarioError(file, f"robot.{field}: {err}") from None
 
 
 def _joint_task(file, spec, T, Y, robot):
