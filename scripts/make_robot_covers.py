@@ -2,17 +2,16 @@
 
 Run from the repository root: ``python scripts/make_robot_covers.py [kinova_gen3 panda]``. Prints,
 per link, the number of spheres and the proved bound of their largest excess over the link's
-convex hull (cover.py), and writes ``<model>_cover.json``.
+convex hull (cover.py), and writes ``<model>_cover.json`` (each link's centres, radii and that
+bound, ``excess`` in m, which a refused start or goal quotes).
 """
 
 import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from cdmp.robots import cover, model
-from cdmp.robots.robot import COVER_MAX_EDGE, link_covers
+from cdmp.robots import model
+from cdmp.robots.robot import COVER_MAX_EDGE, link_covers, link_excess
 
 OUT = Path(__file__).resolve().parents[1] / "src" / "cdmp" / "robots" / "data"
 
@@ -23,15 +22,12 @@ def main(names):
         m, _ = model.compile_model(spec["file"](), spec["fixed_joints"])
         chain, _, _ = model.chain_from_model(m)
         covers = link_covers(m, chain)
+        excess = link_excess(m, chain, covers)
         print(f"{name}: link, spheres, largest excess bound (mm)")
         links = {}
-        geoms = model.collision_geoms(m)
         for link, (centers, radii) in covers.items():
-            k = chain.names.index(link)
-            hull = cover.hull_mesh(np.vstack([model.geom_vertices(m, g) for g, b in geoms if b == k]))
-            excess = cover.excess_bound(hull, centers, radii).max()
-            print(f"  {link:24s} {len(radii):3d} {1000 * excess:6.1f}")
-            links[link] = {"centers": centers.tolist(), "radii": radii.tolist()}
+            print(f"  {link:24s} {len(radii):3d} {1000 * excess[link]:6.1f}")
+            links[link] = {"centers": centers.tolist(), "radii": radii.tolist(), "excess": excess[link]}
         total = sum(len(v["radii"]) for v in links.values())
         print(f"  total spheres: {total}")
         data = {

@@ -168,6 +168,8 @@ def test_a_robot_is_read_from_a_urdf_or_mjcf_path_relative_to_the_scenario(tmp_p
     arm = loaded.robot
     assert arm.joint_names == ["shoulder", "elbow"] and arm.model_file == str(tmp_path / "arms" / name)
     np.testing.assert_allclose([arm.lower, arm.upper], [[-1.5, -2.0], [1.5, 2.0]])
+    assert set(arm.cover_excess) == {"base", "upper", "lower"}  # generated with the cover
+    assert all(0 <= e <= 0.05 for e in arm.cover_excess.values())
     assert isinstance(loaded.problem.safe_set, JointSafeSet)
 
 
@@ -267,6 +269,62 @@ def test_a_start_in_collision_is_refused(tmp_path, toy_models):
     # the forearm starts inside the obstacle
     text = refused(tmp_path, {**SWEEP, "start": [0.0, -0.3, 0.8]})
     assert "start [0.0, -0.3, 0.8] is not in the safe set" in text
+    assert "worst term: the world's avoid[0] (sphere) against a sphere of link 3" in text
+    assert "the collision cover may be larger than the meshes" in text  # a toy arm reports no excess
+
+
+PANDA_READY = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+
+
+def test_a_goal_folding_the_pandas_hand_into_its_first_link_is_refused_naming_both_links(tmp_path):
+    pytest.importorskip("mujoco")
+    from cdmp.reproduce import EXPERIMENTS
+
+    scenario = yaml.safe_load((EXPERIMENTS / "panda_self_collision.yaml").read_text())
+    scenario["demonstration"]["file"] = str(EXPERIMENTS / "panda_self_collision_joints.csv")
+    scenario["goal"] = [-0.17, -0.96, -0.24, -2.99, -0.85, 0.84, 0.12]  # inside the joint limits and margin
+    (tmp_path / "scene.yaml").write_text(yaml.safe_dump(scenario))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(tmp_path / "scene.yaml")
+    text = str(err.value)
+    assert "scene.yaml: goal [-0.17, -0.96, -0.24, -2.99, -0.85, 0.84, 0.12] is not in the safe set" in text
+    assert "worst term: self collision of panda_link1 / panda_hand (-41.5 mm" in text
+    assert "the collision cover may be up to 27 mm larger than the meshes" in text and "\n" not in text
+
+
+def test_a_start_inside_a_box_is_refused_naming_the_box_and_the_link_in_it(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    scenario = {
+        "robot": {"model": "panda", "joint_margin": 0.05},
+        "demonstration": {"file": "joints.csv"},
+        "safe_set": {
+            "avoid": [
+                {"type": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.05},
+                {"type": "box", "center": [0.103, 0.035, 0.696], "half_extents": [0.02, 0.02, 0.02]},
+            ]
+        },
+    }
+    path = write(tmp_path, scenario, start=PANDA_READY, goal=np.add(PANDA_READY, [0.5, 0, 0, 0, 0, 0, 0]))
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "scene.yaml: start [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785] is not in the safe set" in err
+    assert "worst term: the world's avoid[1] (box) against a sphere of panda_link5 (-77.6 mm" in err
+    assert "the collision cover may be up to 32 mm larger than the meshes" in err
+    assert "\n" not in err and not (tmp_path / "r.json").exists()
+
+
+def test_a_goal_past_a_joint_limit_less_the_margin_is_refused_naming_the_joint(tmp_path, toy_models):
+    # joint3's upper limit is 2.9 rad, less the margin 0.05: a goal at 2.88 is inside the limit but not the margin
+    text = refused(tmp_path, SWEEP, goal=(1.0, -0.3, 2.88))
+    assert "goal [1.0, -0.3, 2.88] is not in the safe set" in text
+    assert "worst term: the upper limit of joint joint3 (-0.03 rad: q = 2.88 against 2.85" in text
+
+
+def test_a_start_with_the_tool_point_in_its_keep_out_is_refused_naming_the_tools_shape(tmp_path, toy_models):
+    keep_out = {"avoid": [{"type": "sphere", "center": [0.35, -0.54, 0.27], "radius": 0.02}]}
+    text = refused(tmp_path, {**SWEEP, "robot": {**SWEEP["robot"], "tool_safe_set": keep_out}})
+    assert "start [-1.0, -0.3, 0.8] is not in the safe set" in text
+    assert "worst term: the tool point's avoid[0] (sphere) (-1" in text
 
 
 def test_without_the_robots_extra_a_robot_scenario_says_what_to_install(tmp_path, monkeypatch, capsys):

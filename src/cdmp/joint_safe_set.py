@@ -350,3 +350,61 @@ class JointSafeSet:
                 )
             )
         return float(fold(NUMPY, np.reshape(bounds, (-1, 1)), self.blend)[0]) - self.margin
+
+    # ------------------------------------------------------------------ explaining a refusal
+    def describe(self, x, t=0.0):
+        """The smallest term of ``h`` at the pose ``x`` (n_joints,) in words, for an error message
+        (one line): which joint limit, which world shape against a sphere of which link, which
+        self pair of links, or which shape of the tool point's set, and the term's value; for a
+        term of the cover, how far the cover may reach beyond the meshes (the robot's
+        ``cover_excess``, m by link name, where it has one)."""
+        q = np.asarray(x, dtype=float).reshape(1, self.dim)
+        T = self._terms(NUMPY, q, t, self.params(), bounded=False)[:, 0]
+        k = int(np.argmin(T))
+        value, n_lim = float(T[k]), len(self._limits)
+        m = self._radii.size if self.world is not None else 0
+        if k < n_lim:
+            j, side, bound = self._limits[k]
+            return (
+                f"worst term: the {'lower' if side > 0 else 'upper'} limit of joint "
+                f"{self.robot.joint_names[j]} ({value:.4g} rad: q = {q[0, j]:.4g} against "
+                f"{bound:.4g}, the limit less the joint margin)"
+            )
+        if k < n_lim + m:
+            i = k - n_lim
+            shape = self._worst_shape(self.world, self.robot.centers(NUMPY, q)[0, i], t)
+            return (
+                f"worst term: the world's {shape} against a sphere of {self._link(i)} ({1e3 * value:.1f} mm"
+                f"{self._excess([i])})"
+            )
+        if k < n_lim + m + len(self._pairs):
+            i, j = self._pairs[k - n_lim - m]
+            return (
+                f"worst term: self collision of {self._link(i)} / {self._link(j)} ({1e3 * value:.1f} mm"
+                f"{self._excess([i, j])})"
+            )
+        shape = self._worst_shape(self.tool, self.robot.tool_point(NUMPY, q)[0], t)
+        return f"worst term: the tool point's {shape} ({1e3 * value:.1f} mm)"
+
+    def _link(self, sphere):
+        names = getattr(self.robot, "link_names", None)
+        link = int(self.robot.sphere_link[sphere])
+        return f"link {link}" if names is None else names[link]
+
+    def _excess(self, spheres):
+        excess = getattr(self.robot, "cover_excess", None) or {}
+        known = [excess.get(self._link(i)) for i in spheres]
+        if not known or None in known:
+            return "; the collision cover may be larger than the meshes"
+        return f"; the collision cover may be up to {1e3 * max(known):.0f} mm larger than the meshes"
+
+    @staticmethod
+    def _worst_shape(safe_set, point, t):
+        """``avoid[k] (kind)`` or ``stay_inside[k] (kind)``: the shape of ``safe_set`` whose term
+        is smallest at ``point`` (3,)."""
+        x = [np.array([c]) for c in point]
+        named = [(f"avoid[{k}]", s, 1.0) for k, s in enumerate(safe_set.avoid)]
+        named += [(f"stay_inside[{k}]", s, -1.0) for k, s in enumerate(safe_set.stay_inside)]
+        values = [sign * float(np.ravel(s.sdf_at(NUMPY, x, t, s.params()))[0]) for _, s, sign in named]
+        name, shape, _ = named[int(np.argmin(values))]
+        return f"{name} ({shape.kind})"

@@ -166,12 +166,16 @@ class Problem:
                     f"must be >= {REQUIREMENT_FLOOR * self.scale:.3g} ({REQUIREMENT_FLOOR:g} of the "
                     f"motion's size {self.scale:.4g}), got {v.tolerance!r}",
                 )
+        # a safe set that can say which of its terms refuses a pose (a robot's) says it
+        why = getattr(self.safe_set, "describe", None)
         h0 = float(self.safe_set.h(self.dmp.y0[None, :], 0.0)[0])
         if h0 <= 0:
-            raise FieldError("start", f"{self.dmp.y0.tolist()} is not in the safe set (h = {h0:.4g})")
+            more = f"; {why(self.dmp.y0, 0.0)}" if why else ""
+            raise FieldError("start", f"{self.dmp.y0.tolist()} is not in the safe set (h = {h0:.4g}){more}")
         hg = float(self.safe_set.h(self.dmp.goal[None, :], self.t_end)[0])
         if hg <= 0:
-            raise FieldError("goal", f"{self.dmp.goal.tolist()} is not in the safe set (h = {hg:.4g})")
+            more = f"; {why(self.dmp.goal, self.t_end)}" if why else ""
+            raise FieldError("goal", f"{self.dmp.goal.tolist()} is not in the safe set (h = {hg:.4g}){more}")
         # a start or goal closer than delta to the boundary would make h >= delta unreachable
         # there: the motion starts at y0 and settles at g whatever zeta is
         if self.tighten is None:

@@ -6,7 +6,8 @@
   model file; +-inf for a joint without limits), ``max_velocity``, ``max_acceleration`` (data sheet,
   or None);
 - ``radii`` (m,), ``sphere_link`` (m,), ``link_names``: the sphere cover, which provably contains
-  every link's collision geometry (:mod:`cdmp.robots.cover`);
+  every link's collision geometry (:mod:`cdmp.robots.cover`); ``cover_excess``: by link name, a
+  proved bound (m) of how far its cover reaches beyond that geometry;
 - ``self_pairs`` (p, 2): sphere pairs of links that may collide (i < j);
 - ``centers(ns, q)`` and ``tool_point(ns, q)``: forward kinematics over the namespace
   (:mod:`cdmp.robots.kinematics`), ``ns`` one of ``cdmp.shapes.NUMPY`` / ``CASADI``;

@@ -41,6 +41,18 @@ def link_covers(m, chain, max_edge=COVER_MAX_EDGE):
     return out
 
 
+def link_excess(m, chain, covers):
+    """Proved bound (m) of how far each link's cover reaches beyond the convex hull of its
+    collision geometry (:func:`cover.excess_bound`): ``{link name: excess}``."""
+    geoms = _model.collision_geoms(m)
+    out = {}
+    for link, (centers, radii) in covers.items():
+        k = chain.names.index(link)
+        hull = _cover.hull_mesh(np.vstack([_model.geom_vertices(m, g) for g, b in geoms if b == k]))
+        out[link] = float(_cover.excess_bound(hull, centers, radii).max())
+    return out
+
+
 def _joints_between(chain, a, b):
     """Number of joints on the tree path between links ``a`` and ``b``."""
 
@@ -78,6 +90,7 @@ class Robot:
         max_acceleration=None,
         tool=None,
         tool_radius=0.01,
+        cover_excess=None,
     ):
         self.name = name
         self.model_file = str(model_file)
@@ -93,6 +106,9 @@ class Robot:
         self.flange_index = chain.names.index(flange)
         self.tool = np.zeros(3) if tool is None else np.asarray(tool, float).reshape(3)
         self.tool_radius = float(tool_radius)
+        self.cover_excess = dict(cover_excess or {})
+        """Proved bound (m) of how far each link's cover reaches beyond its meshes, by link name,
+        for the links whose cover data has it (:func:`link_excess`)."""
 
         cover_links = [n for n in chain.names if n in covers]
         frame, local, radii, owner = [], [], [], []
@@ -169,10 +185,12 @@ class Robot:
 @functools.lru_cache(maxsize=8)
 def _generated_covers(path, mtime, fixed_joints):
     """Covers of a model file without stored ones, generated once per process and file version
-    (``mtime`` is part of the key), since generating takes seconds to minutes."""
+    (``mtime`` is part of the key), since generating takes seconds to minutes; and their
+    :func:`link_excess`."""
     m, _ = _model.compile_model(path, fixed_joints)
     chain, _, _ = _model.chain_from_model(m)
-    return link_covers(m, chain)
+    covers = link_covers(m, chain)
+    return covers, link_excess(m, chain, covers)
 
 
 def _stored_cover_name(path):
@@ -241,8 +259,9 @@ def load_robot(
     if stored is not None:
         data = json.loads(cover_file(stored).read_text())
         covers = {k: (np.array(v["centers"]), np.array(v["radii"])) for k, v in data["links"].items()}
+        excess = {k: v["excess"] for k, v in data["links"].items() if "excess" in v}
     else:
-        covers = _generated_covers(str(Path(path).resolve()), Path(path).stat().st_mtime, fixed)
+        covers, excess = _generated_covers(str(Path(path).resolve()), Path(path).stat().st_mtime, fixed)
     disabled = _model.srdf_disabled_pairs(srdf) if srdf else ()
     return Robot(
         name,
@@ -258,4 +277,5 @@ def load_robot(
         spec["max_acceleration"] if spec else None,
         tool,
         tool_radius,
+        excess,
     )
