@@ -457,6 +457,21 @@ def test_bad_cartesian_input_is_refused_naming_the_field(tmp_path, toy_models, c
     assert f"scene.yaml: {message}" in text and "\n" not in text
 
 
+@pytest.mark.parametrize("goal", ["home", 0.5, True], ids=["a name", "a number", "a boolean"])
+@pytest.mark.parametrize("robot", [True, False], ids=["robot", "no robot"])
+def test_a_goal_of_the_wrong_type_exits_2_saying_which_forms_a_goal_takes(tmp_path, toy_models, capsys, goal, robot):
+    scenario = {**SWEEP, "goal": goal}
+    if not robot:
+        scenario.pop("robot")
+    assert main(["solve", str(write(tmp_path, scenario)), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(
+        "scene.yaml: goal must be a joint vector [q1, ..., qn] (without a robot: the point [x, y, ...]) "
+        f"or a tool point {{position: [x, y, z]}}, got {goal!r}"
+    )
+    assert "\n" not in err and not (tmp_path / "r.json").exists()
+
+
 @pytest.mark.parametrize(
     "change, message",
     [

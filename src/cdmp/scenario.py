@@ -177,13 +177,23 @@ class DemonstrationSpec(_Spec):
         return self
 
 
+GOAL_FORMS = (
+    "a joint vector [q1, ..., qn] (without a robot: the point [x, y, ...]) "
+    "or a tool point {position: [x, y, z]}"
+)
+"""What ``goal`` may be, for the error of a goal of another form."""
+
+
 class PositionSpec(_Spec):
     position: Vector  # a tool point (m, base frame) that the IK turns into a joint vector
 
 
 def _kind(value):
-    """The tag of a list-or-mapping field's value (a mapping's errors are then its fields')."""
-    return "mapping" if isinstance(value, dict) else "list"
+    """The tag of a list-or-mapping field's value (a mapping's errors are then its fields'); None
+    (the error ``goal_form``) for a value that is neither."""
+    if isinstance(value, dict):
+        return "mapping"
+    return "list" if isinstance(value, (list, tuple)) else None
 
 
 # Fields left out (None) take the core constructors' defaults, which are defined there only.
@@ -264,7 +274,8 @@ class ScenarioSpec(_Spec):
     start: Vector | None = None
     goal: (
         Annotated[
-            Annotated[Vector, Tag("list")] | Annotated[PositionSpec, Tag("mapping")], Discriminator(_kind)
+            Annotated[Vector, Tag("list")] | Annotated[PositionSpec, Tag("mapping")],
+            Discriminator(_kind, custom_error_type="goal_form", custom_error_message="not a goal"),
         ]
         | None
     ) = None
@@ -1024,6 +1035,7 @@ def _describe(e):
         "string_type": f"must be a string, got {_short(value)}",
         "list_type": f"must be a list, got {_short(value)}",
         "model_type": f"must be a mapping of fields, got {_short(value)}",
+        "goal_form": f"must be {GOAL_FORMS}, got {_short(value)}",
         "literal_error": f"must be one of {ctx.get('expected')}, got {_short(value)}",
         "greater_than": f"must be > {ctx.get('gt', 0):g}, got {_short(value)}",
         "greater_than_equal": f"must be >= {ctx.get('ge', 0):g}, got {_short(value)}",
