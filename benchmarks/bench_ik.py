@@ -17,13 +17,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import least_squares
 
-from cdmp.experiments.make_joint_demonstrations import (
-    BOARD,
-    PANDA_READY,
-    PEN,
-    minimum_jerk,
-    rounded_rectangle,
-)
+from cdmp.experiments.make_joint_demonstrations import BOARD, PEN, minimum_jerk, rounded_rectangle
 from cdmp.robots import load_robot
 from cdmp.robots.ik import REST_WEIGHT, ToolIK, rest_posture
 from cdmp.shapes import CASADI, NUMPY
@@ -89,10 +83,10 @@ def main():
 
     print("| IK, case | ms / sample (CPU) | max error (m) | RMS error (m) | samples at a limit | largest joint step (rad) |")
     print("|---|---|---|---|---|---|")
-    ik = ToolIK(panda, MARGIN)
-    row("ToolIK, Panda drawing", panda, pen, None, lambda y, _: ik.solve(y, PANDA_READY).q, repeat)
+    ik, ready = ToolIK(panda, MARGIN), rest_posture(panda)
+    row("ToolIK, Panda drawing", panda, pen, None, lambda y, _: ik.solve(y, ready).q, repeat)
     scipy = scipy_ik(panda)
-    row("SciPy, Panda drawing", panda, pen, None, lambda y, _: scipy(y, PANDA_READY), repeat)
+    row("SciPy, Panda drawing", panda, pen, None, lambda y, _: scipy(y, ready), repeat)
     ik = ToolIK(gen3, MARGIN)
     rest = rest_posture(gen3)
     singles = np.arange(len(reach))
