@@ -13,11 +13,12 @@ tau), the safe set, the CDMP options and the solver; paths are relative to the Y
     zbf: {gamma: 10.0}
     solver: {method: exact}
 
-With a ``robot:`` block (``model: kinova_gen3 | panda`` or a path; ``tool``, ``joint_margin``,
-``self_collision``, ``tool_safe_set``) the demonstration, ``start`` and ``goal`` are joint vectors
-in the model's joint order, the shapes are in the robot's base frame, and the safe set is a
-:class:`~cdmp.joint_safe_set.JointSafeSet` (joint limits, the arm's spheres clear of the shapes,
-self collision, the tool point's set); the models come from the optional extra ``cdmp[robots]``.
+With a ``robot:`` block (``model: kinova_gen3 | panda`` or a path, or ``urdf: PATH`` / ``mjcf:
+PATH``, exactly one; ``tool``, ``joint_margin``, ``self_collision``, ``tool_safe_set``) the
+demonstration, ``start`` and ``goal`` are joint vectors in the model's joint order, the shapes
+are in the robot's base frame, and the safe set is a :class:`~cdmp.joint_safe_set.JointSafeSet`
+(joint limits, the arm's spheres clear of the shapes, self collision, the tool point's set); the
+models come from the optional extra ``cdmp[robots]``.
 A robot's demonstration may instead be the tool point's path (``demonstration: {file: F, space:
 cartesian}``, ``t,x,y,z``) and its goal a tool point (``goal: {position: [x, y, z]}``), turned
 into joint vectors by the IK of :mod:`cdmp.robots.ik` (:func:`_joint_task`).
@@ -176,13 +177,23 @@ class DemonstrationSpec(_Spec):
         return self
 
 
+GOAL_FORMS = (
+    "a joint vector [q1, ..., qn] (without a robot: the point [x, y, ...]) "
+    "or a tool point {position: [x, y, z]}"
+)
+"""What ``goal`` may be, for the error of a goal of another form."""
+
+
 class PositionSpec(_Spec):
     position: Vector  # a tool point (m, base frame) that the IK turns into a joint vector
 
 
 def _kind(value):
-    """The tag of a list-or-mapping field's value (a mapping's errors are then its fields')."""
-    return "mapping" if isinstance(value, dict) else "list"
+    """The tag of a list-or-mapping field's value (a mapping's errors are then its fields'); None
+    (the error ``goal_form``) for a value that is neither."""
+    if isinstance(value, dict):
+        return "mapping"
+    return "list" if isinstance(value, (list, tuple)) else None
 
 
 # Fields left out (None) take the core constructors' defaults, which are defined there only.
@@ -232,12 +243,28 @@ class SolverSpec(_Spec):
     time_limit: Annotated[float, Field(gt=0, le=MAX_ABS)] | None = None
 
 
+ROBOT_SOURCES = {"model": (".urdf", ".xml"), "urdf": (".urdf",), "mjcf": (".xml",)}
+"""The ``robot:`` fields naming the arm, and the endings of the files each may name."""
+
+
 class RobotSpec(_Spec):
-    model: str  # kinova_gen3 | panda | a path to a .urdf or MJCF .xml, relative to the scenario
+    model: str | None = None  # kinova_gen3 | panda | a path to a .urdf or MJCF .xml
+    urdf: str | None = None  # a path, relative to the scenario file, like model's
+    mjcf: str | None = None
     tool: Vector | None = None  # tool point in the flange frame (m)
     joint_margin: Bound = None  # clearance from the joint limits (rad), one or one per joint
     self_collision: bool = True
     tool_safe_set: SafeSetSpec | None = None  # stay inside / avoid, for the tool point
+
+    @model_validator(mode="after")
+    def _one_model(self):
+        given = [f for f in ROBOT_SOURCES if getattr(self, f) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "needs exactly one of 'model' (kinova_gen3, panda or a path), 'urdf' or 'mjcf' (a path), "
+                + (f"got {' and '.join(given)}" if given else "got none")
+            )
+        return self
 
 
 class ScenarioSpec(_Spec):
@@ -247,7 +274,8 @@ class ScenarioSpec(_Spec):
     start: Vector | None = None
     goal: (
         Annotated[
-            Annotated[Vector, Tag("list")] | Annotated[PositionSpec, Tag("mapping")], Discriminator(_kind)
+            Annotated[Vector, Tag("list")] | Annotated[PositionSpec, Tag("mapping")],
+            Discriminator(_kind, custom_error_type="goal_form", custom_error_message="not a goal"),
         ]
         | None
     ) = None
@@ -716,13 +744,18 @@ def _robot(file, spec):
             f"robot.tool must have 3 coordinates (the tool point in the flange frame, m), "
             f"got {len(spec.tool)}",
         )
-    model = spec.model
-    if model.endswith((".urdf", ".xml")):
+    field = next(f for f in ROBOT_SOURCES if getattr(spec, f) is not None)
+    model = getattr(spec, field)
+    if model.lower().endswith(ROBOT_SOURCES[field]):
         model = str(file.parent / model)
+    elif field != "model":
+        raise ScenarioError(
+            file, f"robot.{field} must be the path of a {' or '.join(ROBOT_SOURCES[field])} file, got {model!r}"
+        )
     try:
         return load_robot(model, tool=spec.tool)
     except (ValueError, OSError) as err:
-        raise ScenarioError(file, f"robot.model: {err}") from None
+        raise ScenarioError(file, f"robot.{field}: {err}") from None
 
 
 def _joint_task(file, spec, T, Y, robot):
@@ -1002,6 +1035,7 @@ def _describe(e):
         "string_type": f"must be a string, got {_short(value)}",
         "list_type": f"must be a list, got {_short(value)}",
         "model_type": f"must be a mapping of fields, got {_short(value)}",
+        "goal_form": f"must be {GOAL_FORMS}, got {_short(value)}",
         "literal_error": f"must be one of {ctx.get('expected')}, got {_short(value)}",
         "greater_than": f"must be > {ctx.get('gt', 0):g}, got {_short(value)}",
         "greater_than_equal": f"must be >= {ctx.get('ge', 0):g}, got {_short(value)}",
