@@ -157,7 +157,9 @@ TWO_LINK = {
 
 
 @pytest.mark.parametrize(
-    "field, name, text", [("urdf", "two.urdf", TWO_LINK_URDF), ("mjcf", "two.xml", TWO_LINK_MJCF)], ids=["urdf", "mjcf"]
+    "field, name, text",
+    [("urdf", "two.urdf", TWO_LINK_URDF), ("mjcf", "two.xml", TWO_LINK_MJCF)],
+    ids=["urdf", "mjcf"],
 )
 def test_a_robot_is_read_from_a_urdf_or_mjcf_path_relative_to_the_scenario(tmp_path, field, name, text):
     pytest.importorskip("mujoco")
@@ -171,6 +173,51 @@ def test_a_robot_is_read_from_a_urdf_or_mjcf_path_relative_to_the_scenario(tmp_p
     assert set(arm.cover_excess) == {"base", "upper", "lower"}  # generated with the cover
     assert all(0 <= e <= 0.05 for e in arm.cover_excess.values())
     assert isinstance(loaded.problem.safe_set, JointSafeSet)
+
+
+def test_a_scenario_narrows_the_model_files_joint_limits(tmp_path):
+    pytest.importorskip("mujoco")
+    (tmp_path / "two.urdf").write_text(TWO_LINK_URDF)
+    scenario = {**TWO_LINK, "robot": {"urdf": "two.urdf", "lower": [-1.0, -1.8], "upper": [1.2, 2.0]}}
+    arm = load_scenario(write(tmp_path, scenario, start=(-0.5, 0.3), goal=(0.5, 0.3))).robot
+    np.testing.assert_allclose([arm.lower, arm.upper], [[-1.0, -1.8], [1.2, 2.0]])
+
+
+@pytest.mark.parametrize(
+    "limits, message",
+    [
+        ({"lower": [-1.0, -2.5]}, "robot.lower[1] = -2.5 (elbow) is outside the model's range [-2, 2]"),
+        ({"upper": [1.6, 2.0]}, "robot.upper[0] = 1.6 (shoulder) is outside the model's range [-1.5, 1.5]"),
+        ({"upper": [1.0]}, "robot.upper must have 2 values, got 1"),
+        ({"lower": [0.6, 0.0], "upper": [0.5, 1.0]}, "robot.lower[0] = 0.6 is not below the upper limit 0.5"),
+    ],
+)
+def test_joint_limits_wider_than_the_model_files_or_empty_exit_2_naming_the_field(
+    tmp_path, capsys, limits, message
+):
+    pytest.importorskip("mujoco")
+    (tmp_path / "two.urdf").write_text(TWO_LINK_URDF)
+    path = write(
+        tmp_path, {**TWO_LINK, "robot": {"urdf": "two.urdf", **limits}}, start=(-0.5, 0.3), goal=(0.5, 0.3)
+    )
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err and not (tmp_path / "r.json").exists()
+
+
+def test_the_pandas_own_urdf_loads_by_path_with_its_fingers_fixed(tmp_path):
+    pytest.importorskip("mujoco")
+    from cdmp.robots import model as models
+
+    urdf = models.BUILTIN["panda"]["file"]()
+    scenario = {
+        **TWO_LINK,
+        "robot": {"urdf": str(urdf), "fixed_joints": ["panda_finger_joint1", "panda_finger_joint2"]},
+    }
+    ready = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+    goal = (0.3, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+    arm = load_scenario(write(tmp_path, scenario, start=ready, goal=goal)).robot
+    assert arm.joint_names == [f"panda_joint{j}" for j in range(1, 8)]
 
 
 ONE_ROBOT = "robot needs exactly one of 'model' (kinova_gen3, panda or a path), 'urdf' or 'mjcf' (a path)"
@@ -348,7 +395,9 @@ def write_cartesian(tmp_path, scenario, arm, start, goal, duration=1.0, edit=Non
     np.savetxt(tmp_path / "pen.csv", np.column_stack([T, P]), delimiter=",", header="t,x,y,z", comments="")
     path = tmp_path / "scene.yaml"
     demonstration = {"file": "pen.csv", "space": "cartesian"}
-    path.write_text(yaml.safe_dump({**scenario, "demonstration": {**demonstration, **scenario.get("demonstration", {})}}))
+    path.write_text(
+        yaml.safe_dump({**scenario, "demonstration": {**demonstration, **scenario.get("demonstration", {})}})
+    )
     return path, T, P
 
 
@@ -403,13 +452,24 @@ def test_a_looser_ik_tolerance_accepts_a_point_just_out_of_reach_and_reports_the
     text = refused(tmp_path, {**SWEEP, "goal": {"position": far}})
     assert "scene.yaml: goal.position [0, 0, 1.005] is out of reach" in text and "5.0 mm" in text
     scenario = load_scenario(
-        write(tmp_path, {**SWEEP, "goal": {"position": far}, "demonstration": {"file": "joints.csv", "ik_tolerance": 0.01}})
+        write(
+            tmp_path,
+            {
+                **SWEEP,
+                "goal": {"position": far},
+                "demonstration": {"file": "joints.csv", "ik_tolerance": 0.01},
+            },
+        )
     )
     assert scenario.ik["max_error"] == pytest.approx(0.005, abs=1e-6) and scenario.ik["tolerance"] == 0.01
-    assert np.linalg.norm(arm.tool_point(NUMPY, scenario.problem.dmp.goal[None])[0] - far) == pytest.approx(0.005)
+    assert np.linalg.norm(arm.tool_point(NUMPY, scenario.problem.dmp.goal[None])[0] - far) == pytest.approx(
+        0.005
+    )
 
 
-def test_an_unreachable_demonstration_sample_exits_2_naming_the_sample_and_writes_nothing(tmp_path, toy_models, capsys):
+def test_an_unreachable_demonstration_sample_exits_2_naming_the_sample_and_writes_nothing(
+    tmp_path, toy_models, capsys
+):
     def stretch(P):
         P = P.copy()
         P[150:, :2] *= 3.0  # from t = 0.75 s the path leaves the arm's reach
@@ -459,7 +519,9 @@ def test_bad_cartesian_input_is_refused_naming_the_field(tmp_path, toy_models, c
 
 @pytest.mark.parametrize("goal", ["home", 0.5, True], ids=["a name", "a number", "a boolean"])
 @pytest.mark.parametrize("robot", [True, False], ids=["robot", "no robot"])
-def test_a_goal_of_the_wrong_type_exits_2_saying_which_forms_a_goal_takes(tmp_path, toy_models, capsys, goal, robot):
+def test_a_goal_of_the_wrong_type_exits_2_saying_which_forms_a_goal_takes(
+    tmp_path, toy_models, capsys, goal, robot
+):
     scenario = {**SWEEP, "goal": goal}
     if not robot:
         scenario.pop("robot")
@@ -476,7 +538,10 @@ def test_a_goal_of_the_wrong_type_exits_2_saying_which_forms_a_goal_takes(tmp_pa
     "change, message",
     [
         ({"goal": {"position": [0.5, 0.0, 0.0]}}, "goal.position needs a robot: block"),
-        ({"demonstration": {"file": "joints.csv", "space": "joint"}}, "demonstration.space joint needs a robot: block"),
+        (
+            {"demonstration": {"file": "joints.csv", "space": "joint"}},
+            "demonstration.space joint needs a robot: block",
+        ),
     ],
 )
 def test_without_a_robot_joint_space_and_cartesian_goals_are_refused(tmp_path, change, message):

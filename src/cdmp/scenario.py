@@ -252,6 +252,9 @@ class RobotSpec(_Spec):
     urdf: str | None = None  # a path, relative to the scenario file, like model's
     mjcf: str | None = None
     tool: Vector | None = None  # tool point in the flange frame (m)
+    lower: Vector | None = None  # joint limits narrower than the model file's (rad), one per joint
+    upper: Vector | None = None
+    fixed_joints: list[str] | None = None  # a URDF's joints held at zero (e.g. a gripper's fingers)
     joint_margin: Bound = None  # clearance from the joint limits (rad), one or one per joint
     self_collision: bool = True
     tool_safe_set: SafeSetSpec | None = None  # stay inside / avoid, for the tool point
@@ -750,10 +753,16 @@ def _robot(file, spec):
         model = str(file.parent / model)
     elif field != "model":
         raise ScenarioError(
-            file, f"robot.{field} must be the path of a {' or '.join(ROBOT_SOURCES[field])} file, got {model!r}"
+            file,
+            f"robot.{field} must be the path of a {' or '.join(ROBOT_SOURCES[field])} file, got {model!r}",
         )
     try:
-        return load_robot(model, tool=spec.tool)
+        given = {
+            k: getattr(spec, k) for k in ("lower", "upper", "fixed_joints") if getattr(spec, k) is not None
+        }
+        return load_robot(model, tool=spec.tool, **given)
+    except FieldError as err:
+        raise ScenarioError(file, f"robot.{err}") from None
     except (ValueError, OSError) as err:
         raise ScenarioError(file, f"robot.{field}: {err}") from None
 
@@ -772,11 +781,13 @@ def _joint_task(file, spec, T, Y, robot):
     if robot is None:
         if spec.demonstration.space == "joint":
             raise ScenarioError(
-                file, "demonstration.space joint needs a robot: block; without one the samples are the motion's"
+                file,
+                "demonstration.space joint needs a robot: block; without one the samples are the motion's",
             )
         if position is not None:
             raise ScenarioError(
-                file, "goal.position needs a robot: block; without one the goal is a point (goal: [x, y, ...])"
+                file,
+                "goal.position needs a robot: block; without one the goal is a point (goal: [x, y, ...])",
             )
         return Y, spec, None
     if not cartesian and position is None:
@@ -792,8 +803,9 @@ def _joint_task(file, spec, T, Y, robot):
         )
     if position is not None and len(position.position) != 3:
         raise ScenarioError(
-            file, f"goal.position must have 3 coordinates (a tool point in the base frame, m), got "
-            f"{len(position.position)}"
+            file,
+            f"goal.position must have 3 coordinates (a tool point in the base frame, m), got "
+            f"{len(position.position)}",
         )
     _coordinates(file, "start", spec.start, n)
     margin = 0.0 if spec.robot.joint_margin is None else spec.robot.joint_margin
@@ -806,14 +818,17 @@ def _joint_task(file, spec, T, Y, robot):
         if far.size:
             k = int(far[0])
             raise ScenarioError(
-                file, f"demonstration sample {k} (t = {T[k]:g} s) at {_out_of_reach(Y[k], path.error[k], tolerance)}"
+                file,
+                f"demonstration sample {k} (t = {T[k]:g} s) at {_out_of_reach(Y[k], path.error[k], tolerance)}",
             )
         Y, solved = path.q, [path]
     report = {"samples": len(T) if cartesian else 0, "tolerance": tolerance}
     if position is not None:
         goal = ik.solve([position.position], Y[-1])
         if goal.max_error > tolerance:
-            raise ScenarioError(file, f"goal.position {_out_of_reach(position.position, goal.max_error, tolerance)}")
+            raise ScenarioError(
+                file, f"goal.position {_out_of_reach(position.position, goal.max_error, tolerance)}"
+            )
         spec = spec.model_copy(update={"goal": goal.q[0].tolist()})
         solved.append(goal)
         report["goal_error"] = goal.max_error

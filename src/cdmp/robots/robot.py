@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cdmp.errors import FieldError
 from cdmp.robots import cover as _cover
 from cdmp.robots import model as _model
 from cdmp.shapes import NUMPY
@@ -220,7 +221,7 @@ def load_robot(
     tool : array (3,), optional
         Tool point in the flange frame (m); adds the tool's cover (module docstring).
     lower, upper : array (n_joints,), optional
-        Override the file's joint limits (radians).
+        Narrow the file's joint limits (radians); a value outside the file's range is refused.
     flange : str, optional
         Link whose frame carries the tool (default: built-in's flange, else the last link).
     srdf : path, optional
@@ -250,11 +251,27 @@ def load_robot(
     for side, value in ((0, lower), (1, upper)):
         if value is not None:
             value = np.asarray(value, float).reshape(-1)
+            field = ("lower", "upper")[side]
             if value.size != len(joint_names):
-                raise ValueError(
-                    f"{('lower', 'upper')[side]} must have {len(joint_names)} values, got {value.size}"
+                raise FieldError(field, f"must have {len(joint_names)} values, got {value.size}")
+            # an override may only narrow the model's range: wider, a certified motion could break the
+            # limits the robot's own controller enforces
+            wider = np.flatnonzero(value < limits[:, 0] if side == 0 else value > limits[:, 1])
+            if wider.size:
+                j = int(wider[0])
+                raise FieldError(
+                    f"{field}[{j}]",
+                    f"= {value[j]:.6g} ({joint_names[j]}) is outside the model's range "
+                    f"[{limits[j, 0]:.6g}, {limits[j, 1]:.6g}]; an override may only narrow it",
                 )
             limits[:, side] = value
+    empty = np.flatnonzero(limits[:, 0] >= limits[:, 1])
+    if empty.size:
+        j = int(empty[0])
+        raise FieldError(
+            f"lower[{j}]",
+            f"= {limits[j, 0]:.6g} is not below the upper limit {limits[j, 1]:.6g} ({joint_names[j]})",
+        )
     stored = _stored_cover_name(path)
     if stored is not None:
         data = json.loads(cover_file(stored).read_text())
