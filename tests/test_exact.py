@@ -77,9 +77,11 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     vias = [ViaPoint(t=0.4, point=[0.4, 0.0, 0.1], tolerance=0.01)]
     planner = Planner(Problem(line3d, safe, epsilon=0.1, limits=limits, via_points=vias))
     nlps = planner._nlps
-    nlps.use(64)
     idx = planner.coarse
     task = Task(planner.problem, planner.R, idx, planner.samples_per_tau)
+    # every per-axis bound at every point, as the linear rows after the points' constraints
+    assert nlps.impose_limits(task, idx, np.zeros_like(line3d.weights), reach=np.inf) == (limits != Limits())
+    nlps.use(64)
     nlps.set_points(task, idx, planner.problem.gamma)
     oracle = nlps.oracle
     rng = np.random.default_rng(0)

@@ -229,6 +229,7 @@ class ExchangeLoop:
         Run
         """
         pr = task.problem
+        self.nlps.reset_limits()
         active = set(task.coarse.tolist()) | seeds
         if np.any(Z0) and warm is None:  # the guess's own violations; a warm start brings its points
             active.update(violated_points(task.margins(Z0)[0], per_run=0))
@@ -271,9 +272,9 @@ class ExchangeLoop:
         )
         if budget <= 0:
             return Z, lam, out_of_budget, 0
-        iters, inside = 0, 0
+        iters, inside, checks = 0, 0, 0
         status = SolverStatus(Outcome.SUCCESS, "converged")
-        for round_ in range(self.max_rounds):
+        for _ in range(self.max_rounds):
             Z, lam_new, status, spent = self.nlps.solve(task, active, Z, lam, gamma, solver)
             iters += spent
             if not status.success:
@@ -282,16 +283,18 @@ class ExchangeLoop:
                 status = out_of_budget
                 break
             lam = lam_new
-            if self.nlps.widen(task, Z):  # terms the NLP left out came near: solve with them too
+            # terms or bounds the NLP left out came near: solve with them too
+            if self.nlps.widen(task, Z, sorted(active)):
                 continue
             margins, h = task.margins(Z)
             inside = inside + 1 if h.min() < 0 else 0
             if inside == MAX_ROUNDS_INSIDE:
                 status = PASSES_THROUGH
                 break
-            # twice as many points per stretch each round: a motion that keeps slipping through
-            # a thin obstacle between the points soon finds the stretch covered densely
-            new = [i for i in violated_points(margins, per_run=ADD_PER_RUN << round_) if i not in active]
+            # twice as many points per stretch each dense check: a motion that keeps slipping
+            # through a thin obstacle between the points soon finds the stretch covered densely
+            new = [i for i in violated_points(margins, per_run=ADD_PER_RUN << checks) if i not in active]
+            checks += 1
             if not new:
                 break
             if time.perf_counter() >= self.nlps.deadline:

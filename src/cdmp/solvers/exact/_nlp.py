@@ -28,6 +28,11 @@ TERM_REACH = 0.05
 """Clearance (metres) within which a robot arm's world sphere or self pair is imposed by the NLP
 (:class:`NLPs`). On a Gen3 reach past a box, 8 of its 48 spheres and 3 of its 735 pairs come
 within it along the nominal motion."""
+LIMIT_REACH = 0.5
+"""Relative margin (``1 - |v_j| / b_j``) below which a per-joint speed or acceleration bound is
+imposed at a constraint point (:class:`NLPs`): the bounds are linear in ``zeta``, and on a Gen3
+wall hop 28 of the 30 constraints of every point were such bounds, most of them far from binding,
+and each one a row of every QP."""
 TERM_STRIDE = 10
 """Grid times between the samples on which :class:`NLPs` looks for terms coming near: the reach
 is wide, and the dense check of every time takes every term anyway."""
@@ -80,7 +85,9 @@ def point_function(problem, h_function=None):
     ``u = (y, y_nominal - y, dy/dt, d2y/dt2)`` (4 d,). Bounds enter relative to themselves
     (``1 - |v|^2 / b^2``), so that the NLP solver's absolute feasibility tolerance means the
     same for every unit and size. ``delta`` is an input: each task derives its own. ``h_function``
-    is the safe set's CasADi function to impose (default: its own, every term)."""
+    is the safe set's CasADi function to impose (default: its own, every term). Per-axis bounds
+    are not here: they are linear in ``zeta``, and :class:`NLPs` imposes them row by row
+    (:func:`axis_margins`) where they may bind."""
     pr = problem
     d = pr.dmp.n_dims
     u = ca.SX.sym("u", 4 * d)
@@ -94,12 +101,26 @@ def point_function(problem, h_function=None):
     for bound, vec in ((pr.limits.max_speed, v), (pr.limits.max_acceleration, a)):
         if bound is None:
             continue
-        b = _TIGHT * bound
-        if b.size == 1:
-            c.append(1 - ca.sumsqr(vec) / float(b[0]) ** 2)
-        else:
-            c += [1 - vec / b, 1 + vec / b]
+        if bound.size == 1:
+            c.append(1 - ca.sumsqr(vec) / float(_TIGHT * bound[0]) ** 2)
     return ca.Function("point", [u, t, gamma, delta, p], [ca.vertcat(*c)])
+
+
+def axis_bounds(problem):
+    """The per-axis speed and acceleration bounds as imposed (:data:`_TIGHT`): ``(order, b)``,
+    ``order`` 1 for the speed and 2 for the acceleration, ``b`` (d,)."""
+    limits = problem.limits
+    return [
+        (order, _TIGHT * bound)
+        for order, bound in ((1, limits.max_speed), (2, limits.max_acceleration))
+        if bound is not None and bound.size > 1
+    ]
+
+
+def axis_margins(vec, b, sign):
+    """The constraint ``1 - sign vec / b >= 0`` of a per-axis bound ``b`` (d,) on a velocity or
+    acceleration ``vec`` (n, d), relative to the bound like :func:`point_function`'s; (n, d)."""
+    return 1 - sign * vec / b
 
 
 def target_function(d):
@@ -175,13 +196,17 @@ class NLPs:
 
     def __init__(self, problem, nlp_solvers, t=None, y=None):
         self.problem, self.nlp_solvers = problem, nlp_solvers
+        self._axis_bounds = axis_bounds(problem)
+        self.rows = {}
+        """Per-axis bounds imposed, as keys ``(grid index, bound, axis, sign)`` in the order imposed
+        (:meth:`impose_limits`); cleared by :meth:`reset_limits`."""
         self.kept = None
         """World spheres and self pairs imposed (``kept`` of ``casadi_function``), or ``None``:
         every term (a safe set without terms to choose)."""
         if hasattr(problem.safe_set, "terms_near") and y is not None:
             self.kept = problem.safe_set.terms_near(y[::TERM_STRIDE], t[::TERM_STRIDE], TERM_REACH)
         self._target = target_function(problem.dmp.n_dims)
-        self.capacity, self.oracle, self._current = 0, None, None
+        self.capacity, self.row_capacity, self.oracle, self._current = 0, 0, None, None
         self._impose(self.kept)
         self.deadline, self.time_out = np.inf, None
         """``time.perf_counter()`` at which the solve in progress stops, and how a run it stops ends."""
@@ -193,36 +218,77 @@ class NLPs:
         self.n_c = self._point.size1_out(0)
         self._built = RecentCache(KEPT_NLPS)
 
-    def widen(self, task, Z):
-        """Impose, besides the terms imposed, those within :data:`TERM_REACH` along the motion
-        with weights ``w - Z`` (on every :data:`TERM_STRIDE`-th grid time of ``task``); whether
-        there were any. The NLP in use is rebuilt with them (its size stays)."""
-        if self.kept is None:
-            return False
-        R, rows = task.R, slice(None, None, TERM_STRIDE)
-        y = task.nominal[0][rows] - R.Phi[rows] @ Z
-        near = task.problem.safe_set.terms_near(y, R.t[rows], TERM_REACH)
-        grown = tuple(np.union1d(k, n) for k, n in zip(self.kept, near))
-        if all(len(g) == len(k) for g, k in zip(grown, self.kept)):
-            return False
-        self.kept = grown
-        self._impose(grown)
-        self.use(self.capacity)
-        return True
+    def widen(self, task, Z, idx):
+        """Impose, besides the terms and bounds imposed, the terms within :data:`TERM_REACH`
+        along the motion with weights ``w - Z`` (on every :data:`TERM_STRIDE`-th grid time of
+        ``task``) and the per-axis bounds within :data:`LIMIT_REACH` at the grid indices ``idx``
+        (:meth:`impose_limits`); whether there were any. The NLP in use is rebuilt with them (its
+        number of points stays)."""
+        grown = self.impose_limits(task, idx, Z)
+        if self.kept is not None:
+            R, rows = task.R, slice(None, None, TERM_STRIDE)
+            y = task.nominal[0][rows] - R.Phi[rows] @ Z
+            near = task.problem.safe_set.terms_near(y, R.t[rows], TERM_REACH)
+            kept = tuple(np.union1d(k, n) for k, n in zip(self.kept, near))
+            if any(len(g) > len(k) for g, k in zip(kept, self.kept)):
+                self.kept = kept
+                self._impose(kept)
+                grown = True
+        if grown:
+            self.use(self.capacity)
+        return grown
 
-    def use(self, capacity):
-        """Switch to the NLP with room for ``capacity`` constraint points (unused slots get
-        infinite bounds), built on first use. Its functions are :class:`_Oracle` callbacks, so
-        building takes no symbolic differentiation and the point data change without a rebuild."""
-        self._current = self._built.get(capacity, lambda: self._build(capacity))
+    def reset_limits(self):
+        """Impose no per-axis bound (a new start chooses its own)."""
+        self.rows = {}
+
+    def impose_limits(self, task, idx, Z, reach=LIMIT_REACH):
+        """Impose the per-axis bounds at the grid indices ``idx`` whose margin
+        (:func:`axis_margins`) along the motion with weights ``w - Z`` is below ``reach``; whether
+        any was not imposed yet. A bound far from binding cannot be active at the solution of
+        the NLP, and :meth:`widen` adds those that its solution brings near."""
+        idx, before = np.asarray(idx, dtype=int), len(self.rows)
+        R = task.R
+        for k, (order, b) in enumerate(self._axis_bounds):
+            S = (R.dPhi, R.ddPhi)[order - 1]
+            vec = task.nominal[order][idx] - S[idx] @ Z
+            for sign in (1, -1):
+                points, axes = np.nonzero(axis_margins(vec, b, sign) < reach)
+                self.rows.update(dict.fromkeys(zip(idx[points].tolist(), [k] * len(axes), axes.tolist(), [sign] * len(axes))))
+        return len(self.rows) > before
+
+    def _row_data(self, task):
+        """The imposed per-axis bounds as ``c0 + A vec(zeta) >= 0``: ``c0`` (row_capacity,) and
+        ``A`` (row_capacity, n_basis d), zero in the rows that pad."""
+        nb, d = self.problem.dmp.n_basis, self.problem.dmp.n_dims
+        c0, A = np.zeros(self.row_capacity), np.zeros((self.row_capacity, nb * d))
+        if self.rows:
+            i, k, j, sign = np.array(list(self.rows)).T
+            R, r = task.R, np.arange(len(i))
+            for kk, (order, b) in enumerate(self._axis_bounds):
+                m = r[k == kk]
+                S = (R.dPhi, R.ddPhi)[order - 1][i[m]]
+                c0[m] = axis_margins(task.nominal[order][i[m], j[m]], b[j[m]], sign[m])
+                # d/dzeta of -sign (vec_nominal - S zeta_j) / b_j, in the columns of zeta's axis j
+                cols = j[m, None] * nb + np.arange(nb)
+                A[m[:, None], cols] = (sign[m] / b[j[m]])[:, None] * S
+        return c0, A
+
+    def use(self, slots):
+        """Switch to the NLP with room for ``slots`` constraint points and the per-axis bounds
+        imposed (unused slots and rows get infinite bounds), built on first use. Its functions
+        are :class:`_Oracle` callbacks, so building takes no symbolic differentiation and the
+        point data change without a rebuild."""
+        rows = capacity(len(self.rows))
+        self._current = self._built.get((slots, rows), lambda: self._build(slots, rows))
         self.oracle = self._current.oracle
         self.solver(self.nlp_solvers[0], warm=False)
-        self.capacity = capacity
+        self.capacity, self.row_capacity = slots, rows
 
-    def _build(self, capacity):
+    def _build(self, capacity, n_rows):
         dmp = self.problem.dmp
         oracle = _Oracle(
-            self._point, self._target, dmp.n_basis, dmp.n_dims, capacity, len(targets(self.problem))
+            self._point, self._target, dmp.n_basis, dmp.n_dims, capacity, len(targets(self.problem)), n_rows
         )
         z = ca.MX.sym("z", dmp.n_basis * dmp.n_dims)
         return _Built(oracle, {"x": z, "f": ca.sumsqr(z), "g": oracle.g(z)}, {})
@@ -257,6 +323,7 @@ class NLPs:
             p=task.problem.safe_set.params(),
             targets=task.targets,
             n_points=len(idx),
+            rows=self._row_data(task),
         )
 
     def solve(self, task, active, Z0, lam0, gamma, name):
@@ -270,14 +337,17 @@ class NLPs:
         status : SolverStatus
         iterations : int
         """
-        if capacity(len(active)) != self.capacity:
-            self.use(capacity(len(active)))
         idx = np.array(sorted(active))
+        self.impose_limits(task, idx, Z0)
+        if (capacity(len(active)), capacity(len(self.rows))) != (self.capacity, self.row_capacity):
+            self.use(capacity(len(active)))
         self.set_points(task, idx, gamma)
         oracle = self.oracle
         lbg = np.zeros((self.capacity, self.n_c))
         lbg[len(idx) :] = -np.inf
-        lbg = np.concatenate([lbg.ravel(), np.zeros(oracle.n_g - lbg.size)])
+        rows = np.zeros(self.row_capacity)
+        rows[len(self.rows) :] = -np.inf
+        lbg = np.concatenate([lbg.ravel(), np.zeros(oracle.n_g - lbg.size - rows.size), rows])
         bound = oracle.bound = ZETA_BOUND * zeta_unit(task.problem)
         args = {
             "x0": np.clip(Z0.ravel(order="F"), -bound, bound),

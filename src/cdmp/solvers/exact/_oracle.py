@@ -39,18 +39,20 @@ class _Oracle:
     point, and their first and second derivatives with respect to ``u_k``, come from CasADi
     functions mapped over the points; the chain rule gives the Jacobian ``dc/du U_k`` and the
     Hessian ``2 lam_f I + sum_k U_k^T (sum_i lam_ki d2c_i/du2) U_k``. Targets (via points and the
-    goal) are handled the same way with ``u = y``. CasADi gets these as callbacks, so building
+    goal) are handled the same way with ``u = y``. Linear rows ``c0 + A vec(zeta) >= 0`` (the
+    per-axis bounds imposed) come last and add nothing to the Hessian. CasADi gets these as callbacks, so building
     the NLP differentiates nothing symbolically, and the point data change between solves without
     a rebuild.
 
     ``g`` is ordered point by point (``n_c`` constraints each, ``capacity`` points), then the
-    targets; ``zeta`` enters as ``vec(zeta)`` (column-major, index ``j n_basis + b``).
+    targets, then the ``n_rows`` linear rows; ``zeta`` enters as ``vec(zeta)`` (column-major, index ``j n_basis + b``).
     """
 
-    def __init__(self, point, target, n_basis, n_dims, capacity, n_targets):
+    def __init__(self, point, target, n_basis, n_dims, capacity, n_targets, n_rows=0):
         self.nb, self.d, self.capacity, self.n_targets = n_basis, n_dims, capacity, n_targets
         self.n_c = point.size1_out(0)
-        self.n_g = capacity * self.n_c + n_targets * target.size1_out(0)
+        self.n_g = capacity * self.n_c + n_targets * target.size1_out(0) + n_rows
+        self._rows = np.zeros(n_rows), np.zeros((n_rows, n_basis * n_dims))
         self._groups = [
             [_Buffered(d) for d in _derivatives(f, n, batch)]
             for f, n, batch in (
@@ -140,12 +142,15 @@ class _Oracle:
                 }
         return self._functions[plugin]
 
-    def set_data(self, t, nominal, sens, gamma, delta, p, targets, n_points):
+    def set_data(self, t, nominal, sens, gamma, delta, p, targets, n_points, rows=None):
         """Point data: times (capacity,), nominal ``y, dy/dt, d2y/dt2`` (capacity, d) each,
         sensitivities ``Phi, dPhi, ddPhi`` (capacity, n_basis) each, the ZBF rate, the
-        tightening, the safe-set parameters, the targets (:class:`~._nlp.Target`), and how many
-        of the points are used (the rest pad)."""
+        tightening, the safe-set parameters, the targets (:class:`~._nlp.Target`), how many
+        of the points are used (the rest pad), and the linear rows ``(c0 (n_rows,), A (n_rows,
+        n_basis d))`` (default: none)."""
         self._n_points = n_points
+        if rows is not None:
+            self._rows = rows
         (y_nom, v_nom, a_nom), (Phi, dPhi, ddPhi) = nominal, sens
         # u = (y, y_nominal - y, dy/dt, d2y/dt2) at the points, y at the targets
         self._base = [
@@ -201,7 +206,8 @@ class _Oracle:
 
     def values(self, z):
         """``g`` at ``z = vec(zeta)``; shape (n_g,)."""
-        return np.concatenate([c.T.ravel() for c, _ in self._evaluate(z)])
+        c0, A = self._rows
+        return np.concatenate([c.T.ravel() for c, _ in self._evaluate(z)] + [c0 + A @ z])
 
     def jacobian(self, z):
         """``g`` (n_g,) and ``dg/dz`` (n_g, n_z), the latter flattened column by column."""
@@ -212,6 +218,9 @@ class _Oracle:
             # dc_i/du_(x, j) at point k, as (k, (i, j), x), times S[k, x, b]: rows (k, i), columns (j, b)
             J = J.reshape(c.shape[0], self.d, blocks, m, order="F").transpose(3, 0, 1, 2)
             rows.append(np.matmul(J.reshape(m, -1, blocks), S).reshape(-1, self.d * nb))
+        c0, A = self._rows
+        values.append(c0 + A @ z)
+        rows.append(A)
         return np.concatenate(values), np.vstack(rows).ravel(order="F")
 
     def hessian(self, z, lam_f, lam_g, floor=HESSIAN_FLOOR):
