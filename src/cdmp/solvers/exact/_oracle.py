@@ -163,7 +163,8 @@ class _Oracle:
             -np.array([tg.phi for tg in targets])[:, None, :],
         ]  # (m, blocks, n_basis)
         self._t = t
-        self._groups[0][0].inputs[1][:] = t  # the second derivatives get theirs per batch
+        for f in self._groups[0][:2]:  # the second derivatives get theirs per batch
+            f.inputs[1][:] = t
         for f in self._groups[0]:
             f.inputs[2][:] = gamma
             f.inputs[3][:] = delta
@@ -171,14 +172,14 @@ class _Oracle:
         for f in self._groups[1]:
             f.inputs[1][:] = np.array([tg.spec for tg in targets]).T
 
-    def _evaluate(self, z):
-        """The first derivatives (values and Jacobians) at the motion for ``z``; per group
-        (points, targets): the outputs."""
+    def _evaluate(self, z, order):
+        """The values (``order`` 0) or the values and Jacobians (``order`` 1) at the motion for
+        ``z``; per group (points, targets): the outputs."""
         Z = z.reshape(self.nb, self.d, order="F")
         out = []
         for group, base, S in zip(self._groups, self._base, self._S):
-            group[0].inputs[0][:] = (base + (S @ Z).reshape(len(S), -1)).T
-            out.append(group[0]())
+            group[order].inputs[0][:] = (base + (S @ Z).reshape(len(S), -1)).T
+            out.append(group[order]())
         return out
 
     def _second_derivatives(self, z, lam_g):
@@ -188,7 +189,7 @@ class _Oracle:
         Constraint points go :data:`ACTIVE_BATCH` at a time, the targets all at once."""
         Z = z.reshape(self.nb, self.d, order="F")
         offset = 0
-        for (_, f), base, S, m in zip(self._groups, self._base, self._S, (self._n_points, self.n_targets)):
+        for (*_, f), base, S, m in zip(self._groups, self._base, self._S, (self._n_points, self.n_targets)):
             lam = lam_g[offset : offset + f.inputs[-1].shape[0] * len(S)].reshape(len(S), -1)
             offset += lam.size
             # only points with a multiplier contribute (the active ones; never the padding)
@@ -207,12 +208,12 @@ class _Oracle:
     def values(self, z):
         """``g`` at ``z = vec(zeta)``; shape (n_g,)."""
         c0, A = self._rows
-        return np.concatenate([c.T.ravel() for c, _ in self._evaluate(z)] + [c0 + A @ z])
+        return np.concatenate([c.T.ravel() for (c,) in self._evaluate(z, 0)] + [c0 + A @ z])
 
     def jacobian(self, z):
         """``g`` (n_g,) and ``dg/dz`` (n_g, n_z), the latter flattened column by column."""
         values, rows = [], []
-        for (c, J), S in zip(self._evaluate(z), self._S):
+        for (c, J), S in zip(self._evaluate(z, 1), self._S):
             m, blocks, nb = S.shape
             values.append(c.T.ravel())
             # dc_i/du_(x, j) at point k, as (k, (i, j), x), times S[k, x, b]: rows (k, i), columns (j, b)
@@ -252,19 +253,21 @@ class _Oracle:
 
 
 def _derivatives(fun, n, n_second):
-    """``fun(u, *args) -> c`` with dense outputs: the first derivatives, ``(c, dc/du)``, mapped
-    over ``n`` points, and the second, the Hessian in ``u`` of ``lam . c`` (``lam`` an extra
-    input), over ``n_second``. Differentiated once per function (:data:`_DERIVED`)."""
+    """``fun(u, *args) -> c`` with dense outputs: the values and the first derivatives, ``(c,
+    dc/du)``, mapped over ``n`` points, and the second, the Hessian in ``u`` of ``lam . c``
+    (``lam`` an extra input), over ``n_second``. Differentiated once per function
+    (:data:`_DERIVED`). The values alone are for the line searches, which need no Jacobian."""
 
     def differentiate():
         args = [ca.SX.sym(f"a{i}", fun.sparsity_in(i)) for i in range(fun.n_in())]
         c = fun(*args)
         lam = ca.SX.sym("lam", c.numel())
+        value = ca.Function(f"{fun.name()}_0", args, [ca.densify(c)])
         first = ca.Function(f"{fun.name()}_1", args, [c, ca.densify(ca.jacobian(c, args[0]))])
         second = ca.Function(
             f"{fun.name()}_2", args + [lam], [ca.densify(ca.hessian(ca.dot(lam, c), args[0])[0])]
         )
-        return first, second
+        return value, first, second
 
-    first, second = _DERIVED.get(fun.serialize(), differentiate)
-    return first.map(n), second.map(n_second)
+    value, first, second = _DERIVED.get(fun.serialize(), differentiate)
+    return value.map(n), first.map(n), second.map(n_second)
