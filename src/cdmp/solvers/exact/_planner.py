@@ -159,7 +159,8 @@ class Planner:
         for the new task (:meth:`_nominal_first`); then the nominal motion and the detours, the
         detours first if an obstacle blocks the nominal path. Each of the first
         :data:`FALLBACK_STARTS` gets the fast solver, then the robust ones, before the next (the
-        previous solution's robust ones after the next start's fast one)."""
+        previous solution's robust ones after the next start's fast one). An arm in joint space
+        (:func:`_in_joint_space`) takes the nominal motion first even when it is blocked."""
         nominal = [Start("nominal", np.zeros_like(task.problem.dmp.weights))]
         first = []
         if previous is not None:
@@ -178,7 +179,8 @@ class Planner:
             yield from (Start(f"detour {i}", g) for i, g in enumerate(guesses, 1))
 
         def fresh():
-            yield from itertools.chain(*((detours(), nominal) if task.blocked else (nominal, detours())))
+            detours_first = task.blocked and not _in_joint_space(task.problem)
+            yield from itertools.chain(*((detours(), nominal) if detours_first else (nominal, detours())))
 
         solver, fallbacks = self.nlp_solvers[0], self.nlp_solvers[1:]
         deferred = []
@@ -217,6 +219,15 @@ class Planner:
                 "kinds and order); build a new Planner for another structure"
             )
         return pr.with_task(goal=goal, start=start, safe_set=safe_set)
+
+
+def _in_joint_space(problem):
+    """Whether the problem plans a robot arm in its joint angles
+    (:class:`~cdmp.joint_safe_set.JointSafeSet`). Its detours are displacements in ``q``
+    perpendicular to the motion: on the Gen3 wall hop, the one arm scene whose path counts as
+    blocked, none of its 13 directions cleared the wall (170 ms of an arm's ``h``), and SQP from the
+    nominal motion solved it; so the nominal motion goes first there."""
+    return hasattr(problem.safe_set, "robot")
 
 
 def solve(problem, time_limit=None, **options):
