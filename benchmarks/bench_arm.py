@@ -2,16 +2,20 @@
 build + solve + certify in process, and the warm re-plan after the obstacle moves 5 cm.
 
 Targets (issue 10): a plan in at most 150 ms (aim 50 ms) and at least 20x faster than joint-space
-collocation with n = 50 in the same run; a warm re-plan in at most 20 ms (median). Prints one row
-per scene: the first plan of the process (it also builds the CasADi functions of the robot and
-differentiates them), the median of ``--repeats`` plans each by a new Planner (the functions
-kept), the median of the warm re-plans (four moves of 5 cm, each from the previous solution);
-with ``--collocation`` one collocation plan (n = 50) per scene.
+collocation with n = 50 in the same run; a warm re-plan in at most 20 ms (median). Scenes: the
+shipped experiments ``gen3_wall_hop`` and ``panda_drawing`` (their new obstacle moves: the wall,
+the pen's keep-out), and three reaches past boxes. Prints one row per scene: the first plan of
+the process (it also builds the CasADi functions of the robot and differentiates them), the
+median of ``--repeats`` plans each by a new Planner (the functions kept) with its build / solve /
+certify parts and SQP iterations, the median of the warm re-plans (four moves of 5 cm, each from
+the previous solution) and how many certified; with ``--collocation`` one collocation plan (n =
+50) per scene and the ratio of its total to the exact plan's.
 
-    python benchmarks/bench_arm.py [--repeats N] [--collocation]
+    python benchmarks/bench_arm.py [--repeats N] [--collocation] [--scenes NAME ...]
 """
 
 import argparse
+import copy
 import sys
 import time
 from pathlib import Path
@@ -24,46 +28,41 @@ from conftest import min_jerk_demo
 from cdmp import DMP, Problem, SafeSet, solve
 from cdmp.joint_safe_set import JointSafeSet
 from cdmp.robots import load_robot
+from cdmp.scenario import load_scenario
 from cdmp.shapes import Box
 from cdmp.solvers.exact import Planner
 
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "src" / "cdmp" / "experiments"
 GEN3_HOME = np.array([0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57])
 PANDA_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
-MOVES = ([0, 0.05, 0], [0, 0, 0.05], [0, -0.05, 0], [0, 0, -0.05])
-"""Where the first obstacle moves for the re-plans, in turn (metres, base frame)."""
+ACROSS = ([0, 0.05, 0], [0, 0, 0.05], [0, -0.05, 0], [0, 0, -0.05])
+"""Moves of the obstacle for the re-plans, in turn (metres, base frame): along y and z."""
+ON_BOARD = ([0.05, 0, 0], [0, 0.05, 0], [-0.05, 0, 0], [0, -0.05, 0])
+"""Moves of the drawing's keep-out, in the board's plane."""
 
 
 def scenes():
-    """(name, robot, start, goal, obstacles, duration): each swings the base joint across the
-    front of the arm, where the nominal motion's cover meets the first obstacle."""
+    """(name, problem, (safe set, index) of the obstacle that moves, its moves): the shipped
+    experiments, then three 2 s swings of the base joint across the front of the arm, where the
+    nominal motion's cover meets the first obstacle."""
+    out = [
+        ("gen3 wall hop", load_scenario(EXPERIMENTS / "gen3_wall_hop.yaml").problem, ("world", 1), ACROSS),
+        ("panda drawing", load_scenario(EXPERIMENTS / "panda_drawing.yaml").problem, ("tool", 0), ON_BOARD),
+    ]
     gen3, panda = load_robot("kinova_gen3"), load_robot("panda")
     swing = np.array([0.6, 0, 0, 0, 0, 0, 0])
-    return [
-        (
-            "gen3 reach past a box",
-            gen3,
-            GEN3_HOME - swing,
-            GEN3_HOME + swing,
-            [Box([0.5, 0.0, 0.45], [0.03, 0.03, 0.03])],
-            2.0,
-        ),
+    for name, robot, home, obstacles in (
+        ("gen3 reach past a box", gen3, GEN3_HOME, [Box([0.5, 0.0, 0.45], [0.03, 0.03, 0.03])]),
         (
             "gen3 over a wall on a table",
             gen3,
-            GEN3_HOME - swing,
-            GEN3_HOME + swing,
+            GEN3_HOME,
             [Box([0.42, 0.0, 0.3], [0.1, 0.01, 0.12]), Box([0.5, 0.0, 0.05], [0.25, 0.5, 0.05])],
-            2.0,
         ),
-        (
-            "panda reach past a box",
-            panda,
-            PANDA_HOME - swing,
-            PANDA_HOME + swing,
-            [Box([0.31, 0.0, 0.455], [0.03, 0.03, 0.03])],
-            2.0,
-        ),
-    ]
+        ("panda reach past a box", panda, PANDA_HOME, [Box([0.31, 0.0, 0.455], [0.03, 0.03, 0.03])]),
+    ):
+        out.append((name, problem(robot, home - swing, home + swing, obstacles, 2.0), ("world", 0), ACROSS))
+    return out
 
 
 def problem(robot, start, goal, obstacles, duration):
@@ -73,16 +72,27 @@ def problem(robot, start, goal, obstacles, duration):
     return Problem(DMP(n_basis=20).fit(*min_jerk_demo(start, goal, duration=duration)), safe)
 
 
-def moved(pr, offset):
-    """The problem's safe set with its first obstacle moved by ``offset``."""
-    safe, world = pr.safe_set, pr.safe_set.world
-    first = Box(world.avoid[0].center + np.asarray(offset), world.avoid[0].half_extents)
+def moved(pr, which, offset):
+    """The problem's joint safe set with its obstacle ``which = (safe set, index)`` (an avoided
+    shape of its world or tool safe set) moved by ``offset``."""
+    safe, (name, k) = pr.safe_set, which
+    parts = {"world": safe.world, "tool": safe.tool}
+    part = parts[name]
+    shape = copy.copy(part.avoid[k])
+    shape.center = shape.center + np.asarray(offset)
+    parts[name] = SafeSet(
+        avoid=part.avoid[:k] + [shape] + part.avoid[k + 1 :],
+        stay_inside=part.stay_inside,
+        blend=part.blend,
+        margin=part.margin,
+    )
     return JointSafeSet(
         safe.robot,
-        world=SafeSet(avoid=[first] + world.avoid[1:], blend=world.blend),
         joint_margin=safe.joint_margin,
+        self_collision=safe.self_collision,
         blend=safe.blend,
         margin=safe.margin,
+        **parts,
     )
 
 
@@ -96,33 +106,36 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--collocation", action="store_true", help="also time collocation (n = 50)")
+    parser.add_argument("--scenes", nargs="*", help="only the scenes whose names start with these")
     args = parser.parse_args()
-    print(
-        f"{'scene':30s} {'status':10s} {'min h mm':>8s} {'first ms':>9s} {'plan ms':>8s} "
-        f"{'build/solve/certify ms':>23s} {'replan ms':>9s} {'replans':>8s}"
-        + (f" {'colloc ms':>10s} {'ratio':>6s}" if args.collocation else "")
-    )
-    for name, robot, start, goal, obstacles, duration in scenes():
-        pr = problem(robot, start, goal, obstacles, duration)
+    head = "| scene | status | min h mm | iterations | first ms | plan ms (build/solve/certify) | re-plan ms | re-plans certified |"
+    if args.collocation:
+        head += " collocation n=50 ms | ratio |"
+    print(head + "\n" + "|---" * (head.count("|") - 1) + "|", flush=True)
+    for name, pr, which, moves in scenes():
+        if args.scenes and not any(name.startswith(s) for s in args.scenes):
+            continue
         first, first_s = timed(lambda pr=pr: solve(pr))
         runs = [solve(pr) for _ in range(args.repeats)]
         total = float(np.median([r.timing["total_s"] for r in runs]))
         parts = "/".join(
             f"{1e3 * np.median([r.timing[k] for r in runs]):.0f}" for k in ("build_s", "solve_s", "certify_s")
         )
+        iterations = int(np.median([r.solver["iterations"] for r in runs]))
         planner = Planner(pr)
         planner.solve()
-        replans = [timed(lambda m=m, p=planner, pr=pr: p.solve(safe_set=moved(pr, m))) for m in MOVES]
+        replans = [
+            timed(lambda m=m, p=planner, pr=pr, w=which: p.solve(safe_set=moved(pr, w, m))) for m in moves
+        ]
         replan = float(np.median([s for _, s in replans]))
         certified = sum(r.certified for r, _ in replans)
         row = (
-            f"{name:30s} {first.status:10s} {1e3 * first.certificate.min_h:8.1f} {1e3 * first_s:9.0f} "
-            f"{1e3 * total:8.0f} {parts:>23s} {1e3 * replan:9.1f} {certified:>4d} / {len(MOVES)}"
+            f"| {name} | {first.status} | {1e3 * first.certificate.min_h:.1f} | {iterations} | "
+            f"{1e3 * first_s:.0f} | {1e3 * total:.0f} ({parts}) | {1e3 * replan:.0f} | {certified} / {len(moves)} |"
         )
         if args.collocation:
             colloc = solve(pr, method="collocation", n_points=50)
-            row += f" {1e3 * colloc.timing['total_s']:10.0f} {colloc.timing['total_s'] / total:6.0f}"
-            row += f" ({colloc.status})"
+            row += f" {1e3 * colloc.timing['total_s']:.0f} ({colloc.status}) | {colloc.timing['total_s'] / total:.0f}x |"
         print(row, flush=True)
 
 
