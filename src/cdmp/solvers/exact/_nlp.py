@@ -12,7 +12,7 @@ import numpy as np
 from ..._cache import RecentCache
 from ...problem import ViaPoint
 from .._status import Outcome, SolverStatus, status_of
-from ._oracle import _Oracle
+from ._oracle import _Oracle, derivatives
 
 _TIGHT = 0.995
 """Factor on the deviation bound, the limits and the target tolerances where the NLP imposes them:
@@ -205,17 +205,19 @@ class NLPs:
         every term (a safe set without terms to choose)."""
         if hasattr(problem.safe_set, "terms_near") and y is not None:
             self.kept = problem.safe_set.terms_near(y[::TERM_STRIDE], t[::TERM_STRIDE], TERM_REACH)
-        self._target = target_function(problem.dmp.n_dims)
+        self._target = derivatives(target_function(problem.dmp.n_dims))
         self.capacity, self.row_capacity, self.oracle, self._current = 0, 0, None, None
         self._impose(self.kept)
         self.deadline, self.time_out = np.inf, None
         """``time.perf_counter()`` at which the solve in progress stops, and how a run it stops ends."""
 
     def _impose(self, kept):
-        self._point = point_function(
-            self.problem, self.problem.safe_set.casadi_function(kept) if kept is not None else None
+        self._point = derivatives(
+            point_function(
+                self.problem, self.problem.safe_set.casadi_function(kept) if kept is not None else None
+            )
         )
-        self.n_c = self._point.size1_out(0)
+        self.n_c = self._point[0].size1_out(0)
         self._built = RecentCache(KEPT_NLPS)
 
     def widen(self, task, Z, idx):

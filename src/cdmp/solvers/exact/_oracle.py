@@ -24,9 +24,8 @@ CYCLE_TOL = 1e-3
 """An iterate within this fraction of the largest step of :data:`CYCLE_WINDOW` recent ones of
 an earlier iterate closes a cycle."""
 _DERIVED = RecentCache(16)
-"""Derivatives of point functions, by the function's serialized form: a planner differentiates
-its point function for every NLP size it builds, and a new planner of the same problem would do
-it again."""
+"""Derivatives of point functions, by the function's serialized form: a new planner of the same
+problem would differentiate its point function again."""
 
 
 class _Oracle:
@@ -49,13 +48,14 @@ class _Oracle:
     """
 
     def __init__(self, point, target, n_basis, n_dims, capacity, n_targets, n_rows=0):
+        # point, target: their functions' :func:`derivatives`
         self.nb, self.d, self.capacity, self.n_targets = n_basis, n_dims, capacity, n_targets
-        self.n_c = point.size1_out(0)
-        self.n_g = capacity * self.n_c + n_targets * target.size1_out(0) + n_rows
+        self.n_c = point[0].size1_out(0)
+        self.n_g = capacity * self.n_c + n_targets * target[0].size1_out(0) + n_rows
         self._rows = np.zeros(n_rows), np.zeros((n_rows, n_basis * n_dims))
         self._groups = [
-            [_Buffered(d) for d in _derivatives(f, n, batch)]
-            for f, n, batch in (
+            [_Buffered(f.map(m)) for f, m in zip(derived, (n, n, batch))]
+            for derived, n, batch in (
                 (point, capacity, min(ACTIVE_BATCH, capacity)),
                 (target, n_targets, n_targets),
             )
@@ -252,11 +252,11 @@ class _Oracle:
             return (V * np.maximum(lam, floor)) @ V.T
 
 
-def _derivatives(fun, n, n_second):
-    """``fun(u, *args) -> c`` with dense outputs: the values and the first derivatives, ``(c,
-    dc/du)``, mapped over ``n`` points, and the second, the Hessian in ``u`` of ``lam . c``
-    (``lam`` an extra input), over ``n_second``. Differentiated once per function
-    (:data:`_DERIVED`). The values alone are for the line searches, which need no Jacobian."""
+def derivatives(fun):
+    """``fun(u, *args) -> c`` with dense outputs: the values ``c`` (the line searches need no
+    Jacobian), the first derivatives ``(c, dc/du)``, and the second, the Hessian in ``u`` of
+    ``lam . c`` (``lam`` an extra input); for :class:`_Oracle`, which maps them over its points.
+    Differentiated once per function (:data:`_DERIVED`)."""
 
     def differentiate():
         args = [ca.SX.sym(f"a{i}", fun.sparsity_in(i)) for i in range(fun.n_in())]
@@ -269,5 +269,4 @@ def _derivatives(fun, n, n_second):
         )
         return value, first, second
 
-    value, first, second = _DERIVED.get(fun.serialize(), differentiate)
-    return value.map(n), first.map(n), second.map(n_second)
+    return _DERIVED.get(fun.serialize(), differentiate)
