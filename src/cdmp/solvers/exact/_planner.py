@@ -128,6 +128,7 @@ class Planner:
             build_s = self.build_s + time.perf_counter() - tb
         t_start = time.perf_counter()
         previous = self._warm if warm else None
+        converged = set()  # the starts whose exchange loop converged
 
         def attempt(s):
             # the previous solution's points already cover its task
@@ -146,20 +147,25 @@ class Planner:
                 "cost": float(np.sum(run.zeta**2)),
                 "grid_points": len(self.R.t),
             }
+            if run.status.success:
+                converged.add(s.name)
             result = conclude(task.problem, run.zeta, run.status, info, build_s, 0.0)
             if result.certified:
                 self._warm = run
             return result
 
-        return first_certified(self._starts(task, previous), attempt, t_start, deadline, limit)
+        return first_certified(self._starts(task, previous, converged), attempt, t_start, deadline, limit)
 
-    def _starts(self, task, previous):
+    def _starts(self, task, previous, converged=()):
         """The starts of a solve, in order, made only when the ones before have failed: the
         previous solution (the usual re-plan) first, unless the nominal motion is the better start
         for the new task (:meth:`_nominal_first`); then the nominal motion and the detours, the
         detours first if an obstacle blocks the nominal path. Each of the first
         :data:`FALLBACK_STARTS` gets the fast solver, then the robust ones, before the next (the
-        previous solution's robust ones after the next start's fast one). An arm in joint space
+        previous solution's robust ones after the next start's fast one), unless the fast one
+        converged from it (a name in ``converged`` when the generator resumes): the robust ones
+        then find the same motion (the Panda drawing: SQP and IPOPT both ended at ``h = delta``,
+        too thin to prove, IPOPT after 1.2 s more). An arm in joint space
         (:func:`_in_joint_space`) takes the nominal motion first even when it is blocked."""
         nominal = [Start("nominal", np.zeros_like(task.problem.dmp.weights))]
         first = []
@@ -187,7 +193,8 @@ class Planner:
         for k, s in enumerate(itertools.chain(first, fresh())):
             yield Start(s.name, s.zeta, solver)
             yield from deferred
-            deferred = [Start(s.name, s.zeta, other) for other in fallbacks] if k < FALLBACK_STARTS else []
+            repair = k < FALLBACK_STARTS and s.name not in converged
+            deferred = [Start(s.name, s.zeta, other) for other in fallbacks] if repair else []
             # a previous solution the fast solver cannot repair is a poor start for the robust one
             # too, so the next start goes first
             if s.name != "previous":
