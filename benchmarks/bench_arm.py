@@ -7,9 +7,10 @@ shipped experiments ``gen3_wall_hop`` and ``panda_drawing`` (their new obstacle 
 the pen's keep-out), and three reaches past boxes. Prints one row per scene: the first plan of
 the process (it also builds the CasADi functions of the robot and differentiates them), the
 median of ``--repeats`` plans each by a new Planner (the functions kept) with its build / solve /
-certify parts and SQP iterations, the median of the warm re-plans (four moves of 5 cm, each from
-the previous solution) and how many certified; with ``--collocation`` one collocation plan (n =
-50) per scene and the ratio of its total to the exact plan's.
+certify parts, SQP iterations and CPU time, the median of the warm re-plans (four moves of 5 cm,
+each from the previous solution; wall and CPU time) and how many certified; with
+``--collocation`` one collocation plan (n = 50) per scene and the ratio of its total to the exact
+plan's.
 
     python benchmarks/bench_arm.py [--repeats N] [--collocation] [--scenes NAME ...]
 """
@@ -102,13 +103,23 @@ def timed(fn):
     return out, time.perf_counter() - t0
 
 
+def cpu_timed(fn):
+    """``fn()`` and the CPU seconds it took: on a shared machine its wall time varies with the load."""
+    t0 = time.process_time()
+    out = fn()
+    return out, time.process_time() - t0
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--collocation", action="store_true", help="also time collocation (n = 50)")
     parser.add_argument("--scenes", nargs="*", help="only the scenes whose names start with these")
     args = parser.parse_args()
-    head = "| scene | status | min h mm | iterations | first ms | plan ms (build/solve/certify) | re-plan ms | re-plans certified |"
+    head = (
+        "| scene | status | min h mm | iterations | first ms | plan ms (build/solve/certify) | plan CPU ms "
+        "| re-plan ms | re-plan CPU ms | re-plans certified |"
+    )
     if args.collocation:
         head += " collocation n=50 ms | ratio |"
     print(head + "\n" + "|---" * (head.count("|") - 1) + "|", flush=True)
@@ -116,7 +127,7 @@ def main():
         if args.scenes and not any(name.startswith(s) for s in args.scenes):
             continue
         first, first_s = timed(lambda pr=pr: solve(pr))
-        runs = [solve(pr) for _ in range(args.repeats)]
+        runs, cpu = zip(*(cpu_timed(lambda pr=pr: solve(pr)) for _ in range(args.repeats)))
         total = float(np.median([r.timing["total_s"] for r in runs]))
         parts = "/".join(
             f"{1e3 * np.median([r.timing[k] for r in runs]):.0f}" for k in ("build_s", "solve_s", "certify_s")
@@ -124,14 +135,18 @@ def main():
         iterations = int(np.median([r.solver["iterations"] for r in runs]))
         planner = Planner(pr)
         planner.solve()
-        replans = [
-            timed(lambda m=m, p=planner, pr=pr, w=which: p.solve(safe_set=moved(pr, w, m))) for m in moves
-        ]
+        replans, replan_cpu = [], []
+        for m in moves:
+            safe = moved(pr, which, m)
+            t0 = time.process_time()
+            replans.append(timed(lambda p=planner, safe=safe: p.solve(safe_set=safe)))
+            replan_cpu.append(time.process_time() - t0)
         replan = float(np.median([s for _, s in replans]))
         certified = sum(r.certified for r, _ in replans)
         row = (
             f"| {name} | {first.status} | {1e3 * first.certificate.min_h:.1f} | {iterations} | "
-            f"{1e3 * first_s:.0f} | {1e3 * total:.0f} ({parts}) | {1e3 * replan:.0f} | {certified} / {len(moves)} |"
+            f"{1e3 * first_s:.0f} | {1e3 * total:.0f} ({parts}) | {1e3 * np.median(cpu):.0f} | {1e3 * replan:.0f} | "
+            f"{1e3 * np.median(replan_cpu):.0f} | {certified} / {len(moves)} |"
         )
         if args.collocation:
             colloc = solve(pr, method="collocation", n_points=50)
