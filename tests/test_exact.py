@@ -265,6 +265,32 @@ def test_a_replan_derives_the_tightening_for_its_own_task_like_a_fresh_solve(lin
     assert planner.problem.tighten is None and fresh_problem.delta == pytest.approx(0.5e-3)
 
 
+def test_the_nlp_imposes_the_per_axis_bounds_of_the_motion_where_they_may_bind(line3d):
+    limits = Limits(max_speed=[1.6, 0.5, 0.5], max_acceleration=[12.0, 12.0, 12.0])
+    planner = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)]), limits=limits))
+    nlps, R, idx = planner._nlps, planner.R, planner.coarse
+    task = Task(planner.problem, R, idx, planner.samples_per_tau)
+    Z0 = np.zeros_like(line3d.weights)
+    assert nlps.impose_limits(task, idx, Z0)
+    # the relative margin of every bound at every point along the nominal motion
+    speed, acceleration = 0.995 * np.array([1.6, 0.5, 0.5]), np.full(3, 0.995 * 12.0)
+    bounds = {0: (task.nominal[1], R.dPhi, speed), 1: (task.nominal[2], R.ddPhi, acceleration)}
+
+    def margin(key, Z):
+        i, k, j, sign = key
+        vec, S, b = bounds[k]
+        return 1 - sign * (vec[i, j] - S[i] @ Z[:, j]) / b[j]
+
+    every = list(itertools.product(idx.tolist(), (0, 1), range(3), (1, -1)))
+    near = {key for key in every if margin(key, Z0) < 0.5}
+    assert set(nlps.rows) == near and 0 < len(near) < len(every)
+    nlps.use(64)
+    nlps.set_points(task, idx, planner.problem.gamma)
+    Z = np.random.default_rng(2).normal(scale=50.0, size=Z0.shape)
+    rows = nlps.oracle.values(Z.ravel(order="F"))[-nlps.row_capacity :][: len(nlps.rows)]
+    assert np.allclose(rows, [margin(key, Z) for key in nlps.rows], rtol=0, atol=1e-12)
+
+
 def test_each_solve_uses_the_nlp_sized_for_its_points_and_keeps_the_others(line3d):
     # IPOPT keeps unused slots in its KKT system: a plan on 33 points in 112 slots took 40 ms per
     # iteration, 7 ms in 48, so a planner must not keep solving in the largest NLP it has built
