@@ -218,8 +218,8 @@ class ExchangeLoop:
         ``warm`` is a previous :class:`Run` whose points and multipliers to start from, or
         ``None``.
 
-        It first solves at the problem's ``gamma``; if that fails (and ``warm`` is ``None``) it
-        retries by continuation in the ZBF rate: a larger ``gamma`` only loosens ``dh/dt + gamma h >= 0`` (``h >= delta``
+        It first solves at the problem's ``gamma``; if that fails it retries by continuation in
+        the ZBF rate: a larger ``gamma`` only loosens ``dh/dt + gamma h >= 0`` (``h >= delta``
         still holds at the points), so it solves with :data:`RELAXED_RATES` times ``gamma``, each
         from the previous solution. A guess that only just clears an obstacle often violates the
         barrier condition badly while descending towards it; the loose problems move it away first.
@@ -239,10 +239,8 @@ class ExchangeLoop:
             lam = warm.lam if len(warm.points) == len(active) else None
         Z, lam, status, iters = self._exchange(task, Z0, lam, active, pr.gamma, solver, self.max_iter)
         # a looser barrier does not help a motion through an obstacle, and has no time left after
-        # the time limit; nor is it tried from a previous solution that the solver could not
-        # repair: the planner's next start (the nominal motion) is the better one (a Gen3 re-plan
-        # after its wall moved 5 cm spent 25 iterations, 1.1 s, on 8 gamma there and failed)
-        if warm is None and status.outcome not in (Outcome.SUCCESS, Outcome.PASSES_THROUGH, Outcome.TIME_LIMIT):
+        # the time limit
+        if status.outcome not in (Outcome.SUCCESS, Outcome.PASSES_THROUGH, Outcome.TIME_LIMIT):
             Z, lam, relaxed = Z0, None, None
             for factor in RELAXED_RATES:
                 Z, lam, status, more = self._exchange(
