@@ -2,16 +2,24 @@
 is known by construction (or by an independent integration) and checks the verdict; a false
 ``certified: True`` is the worst possible bug."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import min_jerk_demo, reference_motion
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from toy_robot import toy_arm
 
-from cdmp import DMP, Box, Moving, SafeSet, Sphere, certify
+import cdmp
+from cdmp import DMP, Box, Moving, SafeSet, Sphere, certify, solve
 from cdmp.certify import _lyapunov
 from cdmp.dmp import _system_matrix
+from cdmp.joint_safe_set import JointSafeSet
+from cdmp.scenario import load_scenario
+
+EXPERIMENTS = Path(cdmp.__file__).parent / "experiments"
 
 FAR_AWAY = SafeSet(avoid=[Sphere([5.0, 5.0], 0.1)])
 
@@ -103,17 +111,28 @@ def test_thin_wall_between_coarse_samples_is_caught_on_the_certificate_grid(fast
 
 def test_thin_wall_between_points_is_not_certified(fast_dmp):
     """A wall of half-thickness 10 um placed midway between two certificate samples 0.94 mm apart:
-    every sample is clear of it, so only the between-samples bound can refuse the motion."""
-    _, y_fine, _, _ = fast_dmp.rollout(samples_per_tau=2000)  # the certificate's own grid
+    no sample of the certificate's grid sees it, so the between-samples bound refuses the stretch,
+    and the finer grid over it finds the crossing."""
+    t_fine, y_fine, _, _ = fast_dmp.rollout(samples_per_tau=2000)  # the certificate's own grid
     j = int(np.argmax(np.diff(y_fine[:, 0])))
     x_wall = 0.5 * (y_fine[j, 0] + y_fine[j + 1, 0])
     safe = SafeSet(avoid=[Box([x_wall, 0.0], [1e-5, 0.5])])
-    cert = certify(fast_dmp, safe)
-    assert cert.min_h > 4e-4  # no sample sees the wall ...
+    assert safe.h(y_fine).min() > 4e-4  # no sample sees the wall ...
     assert np.all(np.abs(y_fine[:, 1]) < 0.5)  # ... yet the motion crosses it
     assert y_fine[j, 0] < x_wall < y_fine[j + 1, 0]
-    assert not cert.certified and cert.lower_bound < 0
-    assert "too thin to prove" in cert.reason
+    cert = certify(fast_dmp, safe)
+    assert not cert.certified and cert.lower_bound < 0 and cert.refinements > 0
+    assert "leaves the safe set" in cert.reason and cert.min_h < 0
+    assert t_fine[j] < cert.t_min < t_fine[j + 1]
+
+
+def test_grazing_closer_than_any_grid_can_prove_is_not_certified_and_says_so(fast_dmp):
+    """The motion runs along the x axis at up to 18.75 m/s, 1 um below a sphere: h > 0 at every
+    sample of every grid, but even the finest one's samples are farther apart than that."""
+    safe = SafeSet(avoid=[Sphere([0.5, 0.1 + 1e-6], 0.1)])
+    cert = certify(fast_dmp, safe)
+    assert cert.refinements == 3 and cert.min_h > 0
+    assert not cert.certified and cert.lower_bound < 0 and "too thin to prove" in cert.reason
 
 
 @settings(max_examples=25, deadline=None)
@@ -126,13 +145,28 @@ def test_thin_wall_anywhere_across_the_path_is_never_certified(fast_dmp, x_wall)
 def test_fast_thin_obstacle_passing_between_samples_is_not_certified():
     """A 10 um wall sweeping at 100 m/s across a motion on the x axis crosses it midway between two
     certificate samples, 5 cm from the wall's position at either: only the obstacle-speed term
-    of the between-samples bound can see it."""
+    of the between-samples bound can refuse the stretch, and the finer grid over it finds the
+    crossing."""
     dmp = DMP().fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], duration=1.0, n=201))
     dt = dmp.tau / 2000
     t_cross = 1000.5 * dt
     wall = Moving(Box([0.5, -100.0 * t_cross], [2.0, 1e-5]), [0.0, 100.0])
+    safe = SafeSet(avoid=[wall])
+    t, y, _, _ = dmp.rollout(samples_per_tau=2000)  # the certificate's own grid
+    assert safe.h(y, t).min() > 0.02
+    cert = certify(dmp, safe)
+    assert not cert.certified and "leaves the safe set" in cert.reason
+    assert cert.t_min == pytest.approx(t_cross)
+
+
+def test_fast_thin_obstacle_missed_by_every_grid_is_not_certified():
+    """The same wall crossing a quarter of the way between two samples of the finest grid (8 times
+    finer): no sample sees it, only the obstacle-speed term of the bound."""
+    dmp = DMP().fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], duration=1.0, n=201))
+    t_cross = 1000.5 * dmp.tau / 2000 + dmp.tau / 16000 / 4
+    wall = Moving(Box([0.5, -100.0 * t_cross], [2.0, 1e-5]), [0.0, 100.0])
     cert = certify(dmp, SafeSet(avoid=[wall]))
-    assert cert.min_h > 0.02
+    assert cert.min_h > 1e-3 and cert.refinements == 3  # 1.5 mm from the nearest sample
     assert not cert.certified and "too thin to prove" in cert.reason
 
 
@@ -141,11 +175,28 @@ def test_fast_thin_obstacle_passing_between_samples_is_not_certified():
 
 def test_tail_radius_contains_the_motion_after_t_end():
     slow_phase = DMP(alpha_s=1.0).fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], n=201, lift=0.3))
-    cert = certify(slow_phase, FAR_AWAY, goal_tolerance=1.0)
+    # so far away that the tail ball at t_end = 3 tau is proved safe (no later t_end is tried)
+    cert = certify(slow_phase, SafeSet(avoid=[Sphere([50.0, 50.0], 0.1)]), goal_tolerance=1.0)
+    assert cert.t_end == pytest.approx(3 * slow_phase.tau)
     t, y, _, _ = slow_phase.rollout(t_end=30 * slow_phase.tau, samples_per_tau=500)
     after = np.linalg.norm(y[t >= cert.t_end] - slow_phase.goal, axis=1)
     assert after.max() <= cert.tail_radius
     assert after.max() > 1e-4  # s(3 tau) = exp(-3): the forcing still moves the motion after t_end
+
+
+def test_a_tail_ball_not_proved_safe_at_t_end_is_tried_again_from_a_later_time():
+    """With a slow phase the ball at 3 tau (radius about 8) reaches a sphere 6.3 from the goal;
+    the one at 4 tau (about 3) does not. The motion judged still ends at t_end = 3 tau."""
+    slow_phase = DMP(alpha_s=1.0).fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], n=201, lift=0.3))
+    clearance = float(FAR_AWAY.h(slow_phase.goal[None])[0])
+    cert = certify(slow_phase, FAR_AWAY, goal_tolerance=1.0)
+    assert cert.certified, cert.reason
+    assert cert.t_end == pytest.approx(4 * slow_phase.tau) and cert.tail_radius < clearance
+    assert cert.motion.t[-1] == pytest.approx(3 * slow_phase.tau)
+    assert cert.goal_error == pytest.approx(np.linalg.norm(cert.motion.y[-1] - slow_phase.goal))
+    t, y, _, _ = slow_phase.rollout(t_end=30 * slow_phase.tau, samples_per_tau=500)
+    after = np.linalg.norm(y[t >= cert.t_end] - slow_phase.goal, axis=1)
+    assert after.max() <= cert.tail_radius
 
 
 @pytest.mark.parametrize(
@@ -165,11 +216,14 @@ def _sphere_beyond_goal(dmp, clearance, radius=0.05):
     return Sphere(dmp.goal + (clearance + radius) * direction, radius)
 
 
-def test_goal_whose_tail_ball_touches_an_obstacle_is_not_certified(lifted_dmp):
-    R = certify(lifted_dmp, FAR_AWAY).tail_radius  # 0.016 for this motion
-    cert = certify(lifted_dmp, SafeSet(avoid=[_sphere_beyond_goal(lifted_dmp, R / 2)]))
-    assert cert.lower_bound > 0 and cert.goal_error < 1e-5  # the sampled motion itself is fine
-    assert cert.tail_lower_bound < 0
+def test_goal_whose_tail_ball_touches_an_obstacle_is_not_certified():
+    """A slow phase keeps the tail ball large (1.09 at 5 tau, the latest the certificate tries):
+    an obstacle inside it, clear of the motion, cannot be proved safe after the sampled interval."""
+    slow_phase = DMP(alpha_s=1.0).fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], n=201, lift=0.3))
+    R = certify(slow_phase, FAR_AWAY, t_end=5 * slow_phase.tau).tail_radius
+    cert = certify(slow_phase, SafeSet(avoid=[_sphere_beyond_goal(slow_phase, R / 2)]))
+    assert cert.lower_bound > 0 and cert.goal_error < cert.goal_tolerance  # the sampled motion is fine
+    assert cert.tail_lower_bound < 0 and cert.t_end == pytest.approx(5 * slow_phase.tau)
     assert not cert.certified and "not proved safe" in cert.reason
 
 
@@ -214,3 +268,78 @@ def test_certificate_to_dict_is_plain_data(lifted_dmp):
     data = certify(lifted_dmp, FAR_AWAY).to_dict()
     assert data["certified"] is True and isinstance(data["y_min"], list)
     assert {"reason", "min_h", "t_min", "lower_bound", "tail_radius", "tail_lower_bound"} <= set(data)
+
+
+# ------------------------------------------------------------------ h evaluated where it must be
+
+SCREENED = 16
+"""The first stride of a screened certificate (a Cartesian set is screened only when asked)."""
+
+
+def test_thin_wall_between_coarse_samples_of_a_screened_certificate_is_not_certified(fast_dmp):
+    t, y, _, _ = fast_dmp.rollout(samples_per_tau=2000)
+    coarse = y[::SCREENED]
+    k = int(np.argmax(np.diff(coarse[:, 0])))
+    wall = SafeSet(avoid=[Box([0.5 * (coarse[k, 0] + coarse[k + 1, 0]), 0.0], [1e-5, 0.5])])
+    assert wall.h(coarse).min() > 1e-3  # the first evaluations do not see it
+    cert = certify(fast_dmp, wall, stride=SCREENED)
+    assert not cert.certified and cert.lower_bound < 0 and cert.n_evaluated < cert.n_samples
+
+
+def test_a_dip_below_zero_inside_a_coarse_window_is_refined_and_reported_at_its_sample(lifted_dmp):
+    t, y, _, _ = lifted_dmp.rollout(samples_per_tau=2000)
+    j = 1000 + SCREENED // 2 + 3  # no first evaluation there
+    normal = np.array([0.0, 1.0])
+    ball = Sphere(y[j] + normal * (0.01 - 1e-4), 0.01)  # 0.1 mm into the ball at sample j only
+    safe = SafeSet(avoid=[ball])
+    assert safe.h(y[:: SCREENED]).min() > 0
+    cert = certify(lifted_dmp, safe, stride=SCREENED)
+    assert not cert.certified and "leaves the safe set" in cert.reason
+    assert cert.min_h < 0 and ball(np.array([cert.y_min]))[0] == pytest.approx(cert.min_h)
+    assert cert.min_h == pytest.approx(safe.h(y).min())
+    assert cert.n_evaluated < cert.n_samples
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_screened_lower_bound_is_below_the_minimum_of_h_on_a_20x_finer_independent_grid(lifted_dmp, seed):
+    """Random perturbations of the lifted motion among a fixed and a moving sphere."""
+    rng = np.random.default_rng(seed)
+    dmp = lifted_dmp.with_task(weights=lifted_dmp.weights - rng.normal(0.0, 30.0, (20, 2)))
+    cert = certify(dmp, CROSSING, stride=SCREENED)
+    t = np.linspace(0, cert.t_end, int(round(cert.t_end / dmp.tau * 40_000)) + 1)
+    y, _ = reference_motion(dmp, t, rtol=1e-10)
+    true_min = CROSSING.h(y, t).min()
+    assert cert.lower_bound <= true_min
+    assert cert.min_h >= true_min - 1e-9
+    if true_min > 0:
+        assert true_min - cert.lower_bound < 5e-3
+    uniform = certify(dmp, CROSSING, stride=1)
+    assert uniform.n_evaluated == uniform.n_samples
+    assert cert.certified >= uniform.certified  # what the uniform certificate certifies, this one does
+
+
+@pytest.mark.parametrize("name", ["wall.yaml", "fidelity.yaml", "cone.yaml"])
+def test_what_the_uniform_certificate_certifies_on_the_experiments_the_screened_one_does(name):
+    problem = load_scenario(EXPERIMENTS / name).problem
+    result = solve(problem, method="exact")
+    args = (result.dmp, problem.safe_set, problem.t_end)
+    uniform, screened = certify(*args, stride=1), certify(*args, stride=SCREENED)
+    assert uniform.certified and screened.certified
+    assert 0 <= screened.lower_bound <= uniform.lower_bound
+    assert screened.n_evaluated < uniform.n_evaluated == uniform.n_samples
+
+
+def test_a_joint_space_motion_is_screened_and_judged_as_with_h_everywhere():
+    arm = toy_arm()
+    safe = JointSafeSet(arm, world=SafeSet(avoid=[Sphere([0.6, 0.0, 0.3], 0.05)]), blend=0.01)
+    lift = DMP(n_basis=20).fit(*min_jerk_demo([-1.0, -0.6, 0.8], [1.0, -0.6, 0.8], duration=1.0))
+    through = DMP(n_basis=20).fit(*min_jerk_demo([-1.0, -0.3, 0.8], [1.0, -0.3, 0.8], duration=1.0))
+    for dmp in (lift, through):
+        screened, uniform = certify(dmp, safe), certify(dmp, safe, stride=1)
+        assert screened.n_evaluated < uniform.n_evaluated
+        assert screened.certified == uniform.certified
+        assert screened.lower_bound <= uniform.lower_bound
+        t = np.linspace(0, screened.t_end, 60_001)
+        y, _ = reference_motion(dmp, t, rtol=1e-10)
+        assert screened.lower_bound <= safe.h(y, t).min()
+    assert certify(lift, safe).certified and not certify(through, safe).certified

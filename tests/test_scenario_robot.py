@@ -125,6 +125,78 @@ def test_an_unknown_robot_model_is_refused_by_the_real_loader(tmp_path):
     assert "scene.yaml: robot.model: robot model file not found" in text and "missing.urdf" in text
 
 
+TWO_LINK_URDF = """<robot name="two">
+  <link name="base"><collision><origin xyz="0 0 0.05"/><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>
+  <link name="upper"><collision><origin xyz="0 0 0.2"/><geometry><box size="0.05 0.05 0.4"/></geometry></collision></link>
+  <link name="lower"><collision><origin xyz="0 0 0.15"/><geometry><box size="0.04 0.04 0.3"/></geometry></collision></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/>
+    <origin xyz="0 0 0.1"/><axis xyz="0 1 0"/><limit lower="-1.5" upper="1.5" effort="1" velocity="1"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="lower"/>
+    <origin xyz="0 0 0.4"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+</robot>
+"""
+TWO_LINK_MJCF = """<mujoco model="two">
+  <compiler angle="radian"/>
+  <worldbody>
+    <body name="base"><geom type="box" size="0.05 0.05 0.05" pos="0 0 0.05"/>
+      <body name="upper" pos="0 0 0.1"><joint name="shoulder" axis="0 1 0" range="-1.5 1.5"/>
+        <geom type="box" size="0.025 0.025 0.2" pos="0 0 0.2"/>
+        <body name="lower" pos="0 0 0.4"><joint name="elbow" axis="0 1 0" range="-2 2"/>
+          <geom type="box" size="0.02 0.02 0.15" pos="0 0 0.15"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+"""The same two-link arm (a shoulder and an elbow about y) as a URDF and as an MJCF."""
+TWO_LINK = {
+    "demonstration": {"file": "joints.csv"},
+    "safe_set": {"avoid": [{"type": "sphere", "center": [0.6, 0.0, 0.3], "radius": 0.05}]},
+}
+
+
+@pytest.mark.parametrize(
+    "field, name, text", [("urdf", "two.urdf", TWO_LINK_URDF), ("mjcf", "two.xml", TWO_LINK_MJCF)], ids=["urdf", "mjcf"]
+)
+def test_a_robot_is_read_from_a_urdf_or_mjcf_path_relative_to_the_scenario(tmp_path, field, name, text):
+    pytest.importorskip("mujoco")
+    (tmp_path / "arms").mkdir()
+    (tmp_path / "arms" / name).write_text(text)
+    scenario = {**TWO_LINK, "robot": {field: f"arms/{name}"}}
+    loaded = load_scenario(write(tmp_path, scenario, start=(-0.5, 0.3), goal=(0.5, 0.3)))
+    arm = loaded.robot
+    assert arm.joint_names == ["shoulder", "elbow"] and arm.model_file == str(tmp_path / "arms" / name)
+    np.testing.assert_allclose([arm.lower, arm.upper], [[-1.5, -2.0], [1.5, 2.0]])
+    assert set(arm.cover_excess) == {"base", "upper", "lower"}  # generated with the cover
+    assert all(0 <= e <= 0.05 for e in arm.cover_excess.values())
+    assert isinstance(loaded.problem.safe_set, JointSafeSet)
+
+
+ONE_ROBOT = "robot needs exactly one of 'model' (kinova_gen3, panda or a path), 'urdf' or 'mjcf' (a path)"
+
+
+@pytest.mark.parametrize(
+    "robot, message",
+    [
+        ({"model": "toy3", "urdf": "arm.urdf"}, f"{ONE_ROBOT}, got model and urdf"),
+        ({"urdf": "arm.urdf", "mjcf": "arm.xml"}, f"{ONE_ROBOT}, got urdf and mjcf"),
+        ({"joint_margin": 0.05}, f"{ONE_ROBOT}, got none"),
+        ({"urdf": "arm.xml"}, "robot.urdf must be the path of a .urdf file, got 'arm.xml'"),
+        ({"mjcf": "arm.urdf"}, "robot.mjcf must be the path of a .xml file, got 'arm.urdf'"),
+        ({"urdf": "missing.urdf"}, "robot.urdf: robot model file not found"),
+    ],
+)
+def test_a_robot_named_twice_or_not_at_all_or_by_the_wrong_kind_of_file_exits_2_naming_the_field(
+    tmp_path, capsys, robot, message
+):
+    pytest.importorskip("mujoco")
+    path = write(tmp_path, {**SWEEP, "robot": robot})
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"scene.yaml: {message}" in err and "\n" not in err and not (tmp_path / "r.json").exists()
+
+
 def test_the_gen3_reaches_past_a_box_certified_and_clear_of_it_on_its_real_meshes(tmp_path):
     pytest.importorskip("mujoco")
     from cdmp.robots.mujoco_check import check_motion
@@ -197,6 +269,62 @@ def test_a_start_in_collision_is_refused(tmp_path, toy_models):
     # the forearm starts inside the obstacle
     text = refused(tmp_path, {**SWEEP, "start": [0.0, -0.3, 0.8]})
     assert "start [0.0, -0.3, 0.8] is not in the safe set" in text
+    assert "worst term: the world's avoid[0] (sphere) against a sphere of link 3" in text
+    assert "the collision cover may be larger than the meshes" in text  # a toy arm reports no excess
+
+
+PANDA_READY = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+
+
+def test_a_goal_folding_the_pandas_hand_into_its_first_link_is_refused_naming_both_links(tmp_path):
+    pytest.importorskip("mujoco")
+    from cdmp.reproduce import EXPERIMENTS
+
+    scenario = yaml.safe_load((EXPERIMENTS / "panda_self_collision.yaml").read_text())
+    scenario["demonstration"]["file"] = str(EXPERIMENTS / "panda_self_collision_joints.csv")
+    scenario["goal"] = [-0.17, -0.96, -0.24, -2.99, -0.85, 0.84, 0.12]  # inside the joint limits and margin
+    (tmp_path / "scene.yaml").write_text(yaml.safe_dump(scenario))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(tmp_path / "scene.yaml")
+    text = str(err.value)
+    assert "scene.yaml: goal [-0.17, -0.96, -0.24, -2.99, -0.85, 0.84, 0.12] is not in the safe set" in text
+    assert "worst term: self collision of panda_link1 / panda_hand (-41.5 mm" in text
+    assert "the collision cover may be up to 27 mm larger than the meshes" in text and "\n" not in text
+
+
+def test_a_start_inside_a_box_is_refused_naming_the_box_and_the_link_in_it(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    scenario = {
+        "robot": {"model": "panda", "joint_margin": 0.05},
+        "demonstration": {"file": "joints.csv"},
+        "safe_set": {
+            "avoid": [
+                {"type": "sphere", "center": [0.5, 0.5, 0.5], "radius": 0.05},
+                {"type": "box", "center": [0.103, 0.035, 0.696], "half_extents": [0.02, 0.02, 0.02]},
+            ]
+        },
+    }
+    path = write(tmp_path, scenario, start=PANDA_READY, goal=np.add(PANDA_READY, [0.5, 0, 0, 0, 0, 0, 0]))
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "scene.yaml: start [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785] is not in the safe set" in err
+    assert "worst term: the world's avoid[1] (box) against a sphere of panda_link5 (-77.6 mm" in err
+    assert "the collision cover may be up to 32 mm larger than the meshes" in err
+    assert "\n" not in err and not (tmp_path / "r.json").exists()
+
+
+def test_a_goal_past_a_joint_limit_less_the_margin_is_refused_naming_the_joint(tmp_path, toy_models):
+    # joint3's upper limit is 2.9 rad, less the margin 0.05: a goal at 2.88 is inside the limit but not the margin
+    text = refused(tmp_path, SWEEP, goal=(1.0, -0.3, 2.88))
+    assert "goal [1.0, -0.3, 2.88] is not in the safe set" in text
+    assert "worst term: the upper limit of joint joint3 (-0.03 rad: q = 2.88 against 2.85" in text
+
+
+def test_a_start_with_the_tool_point_in_its_keep_out_is_refused_naming_the_tools_shape(tmp_path, toy_models):
+    keep_out = {"avoid": [{"type": "sphere", "center": [0.35, -0.54, 0.27], "radius": 0.02}]}
+    text = refused(tmp_path, {**SWEEP, "robot": {**SWEEP["robot"], "tool_safe_set": keep_out}})
+    assert "start [-1.0, -0.3, 0.8] is not in the safe set" in text
+    assert "worst term: the tool point's avoid[0] (sphere) (-1" in text
 
 
 def test_without_the_robots_extra_a_robot_scenario_says_what_to_install(tmp_path, monkeypatch, capsys):
@@ -208,3 +336,165 @@ def test_without_the_robots_extra_a_robot_scenario_says_what_to_install(tmp_path
         "robot: robot models need the optional extra; install it with pip install 'cdmp[robots]'"
     )
     assert "\n" not in err and not (tmp_path / "r.json").exists()
+
+
+# ---------------------------------------------------------------- Cartesian demonstrations and goals
+def write_cartesian(tmp_path, scenario, arm, start, goal, duration=1.0, edit=None):
+    """A scenario whose demonstration is the tool-point path (``t,x,y,z``) of the joint motion from
+    ``start`` to ``goal``; ``edit(P)`` may move its points first."""
+    T, Q = min_jerk_demo(np.asarray(start, float), np.asarray(goal, float), duration=duration)
+    P = arm.tool_point(NUMPY, Q)
+    P = P if edit is None else edit(P)
+    np.savetxt(tmp_path / "pen.csv", np.column_stack([T, P]), delimiter=",", header="t,x,y,z", comments="")
+    path = tmp_path / "scene.yaml"
+    demonstration = {"file": "pen.csv", "space": "cartesian"}
+    path.write_text(yaml.safe_dump({**scenario, "demonstration": {**demonstration, **scenario.get("demonstration", {})}}))
+    return path, T, P
+
+
+TOY_START, TOY_GOAL = [-1.0, -0.3, 0.8], [1.0, -0.3, 0.8]
+CARTESIAN = {**SWEEP, "start": TOY_START, "demonstration": {}}
+
+
+def test_a_cartesian_gen3_demonstration_is_planned_through_the_ik_which_the_result_reports(tmp_path):
+    pytest.importorskip("mujoco")
+    from cdmp.robots import load_robot
+
+    start, goal = GEN3_HOME + [-0.6, 0, 0, 0, 0, 0, 0], GEN3_HOME + [0.6, 0, 0, 0, 0, 0, 0]
+    scenario = {**GEN3_REACH, "start": start.tolist(), "demonstration": {}}
+    path, T, P = write_cartesian(tmp_path, scenario, load_robot("kinova_gen3"), start, goal, duration=2.0)
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 0
+    out = json.loads((tmp_path / "r.json").read_text())
+    assert out["certified"], out["message"]
+    ik = out["ik"]
+    assert ik["samples"] == len(T) and ik["max_error"] <= 1e-6 and 0 <= ik["rms_error"] <= ik["max_error"]
+    assert ik["at_limit"] is False and ik["tolerance"] == 1e-3 and "goal_error" not in ik
+    tool = np.array(out["trajectory"]["tool"])
+    np.testing.assert_allclose(tool[0], P[0], atol=1e-6)  # the arm starts where the pen path does
+    assert np.linalg.norm(tool[-1] - P[-1]) < 0.01  # ... and ends near its end
+
+
+def test_the_joint_demonstration_of_a_cartesian_one_puts_the_tool_on_every_sample(tmp_path, toy_models):
+    path, T, P = write_cartesian(tmp_path, CARTESIAN, toy_arm(), TOY_START, TOY_GOAL)
+    scenario = load_scenario(path)
+    T_joint, Q = scenario.demonstration
+    np.testing.assert_array_equal(T_joint, T)
+    assert Q.shape == (len(T), 3)
+    np.testing.assert_allclose(toy_arm().tool_point(NUMPY, Q), P, atol=1e-6)
+    np.testing.assert_allclose(Q[0], TOY_START, atol=1e-6)  # the search starts at `start`
+    assert scenario.ik["max_error"] <= 1e-6 and scenario.ik["samples"] == len(T)
+
+
+def test_a_cartesian_goal_is_the_pose_the_ik_finds_for_it(tmp_path, toy_models):
+    arm = toy_arm()
+    target = arm.tool_point(NUMPY, np.array([[0.8, -0.2, 0.9]]))[0]
+    path = write(tmp_path, {**SWEEP, "goal": {"position": target.tolist()}})
+    scenario = load_scenario(path)
+    goal = scenario.problem.dmp.goal
+    assert np.linalg.norm(arm.tool_point(NUMPY, goal[None])[0] - target) <= 1e-6
+    assert scenario.ik["goal_error"] <= 1e-6 and scenario.ik["samples"] == 0
+    result = scenario.solve()
+    assert result.to_dict()["ik"] == scenario.ik
+
+
+def test_a_looser_ik_tolerance_accepts_a_point_just_out_of_reach_and_reports_the_miss(tmp_path, toy_models):
+    arm = toy_arm()  # the tool is at most 0.7 m from the shoulder, 0.3 m above the base
+    far = [0.0, 0.0, 0.3 + 0.705]
+    text = refused(tmp_path, {**SWEEP, "goal": {"position": far}})
+    assert "scene.yaml: goal.position [0, 0, 1.005] is out of reach" in text and "5.0 mm" in text
+    scenario = load_scenario(
+        write(tmp_path, {**SWEEP, "goal": {"position": far}, "demonstration": {"file": "joints.csv", "ik_tolerance": 0.01}})
+    )
+    assert scenario.ik["max_error"] == pytest.approx(0.005, abs=1e-6) and scenario.ik["tolerance"] == 0.01
+    assert np.linalg.norm(arm.tool_point(NUMPY, scenario.problem.dmp.goal[None])[0] - far) == pytest.approx(0.005)
+
+
+def test_an_unreachable_demonstration_sample_exits_2_naming_the_sample_and_writes_nothing(tmp_path, toy_models, capsys):
+    def stretch(P):
+        P = P.copy()
+        P[150:, :2] *= 3.0  # from t = 0.75 s the path leaves the arm's reach
+        return P
+
+    path, T, P = write_cartesian(tmp_path, CARTESIAN, toy_arm(), TOY_START, TOY_GOAL, edit=stretch)
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"scene.yaml: demonstration sample 150 (t = {T[150]:g} s) at [" in err
+    assert "is out of reach: the IK's closest pose inside the joint limits puts the tool point" in err
+    assert "(demonstration.ik_tolerance is 1 mm)" in err
+    assert "\n" not in err and not (tmp_path / "r.json").exists()
+
+
+@pytest.mark.parametrize(
+    "change, demo, message",
+    [
+        (
+            {"goal": {"position": [0.5, 0.0]}},
+            {},
+            "goal.position must have 3 coordinates (a tool point in the base frame, m), got 2",
+        ),
+        ({"goal": {"position": [5.0, 0.0, 0.3]}}, {}, "goal.position [5, 0, 0.3] is out of reach"),
+        ({"goal": {"point": [0.5, 0.0, 0.3]}}, {}, "goal.position is required"),
+        (
+            {"demonstration": {"file": "joints.csv", "ik_tolerance": 0}},
+            {},
+            "demonstration.ik_tolerance must be > 0, got 0",
+        ),
+        (
+            {"demonstration": {"file": "joints.csv", "space": "cartesian"}},
+            {"start": (0.3, 0.0, 0.5, 0.0), "goal": (0.4, 0.0, 0.5, 0.0)},
+            "demonstration has 4 coordinates, but a Cartesian one (space: cartesian) is a tool-point path "
+            "t,x,y,z (base frame, m)",
+        ),
+        (
+            {"demonstration": {"file": "joints.csv", "space": "xyz"}},
+            {},
+            "demonstration.space must be one of 'joint' or 'cartesian', got 'xyz'",
+        ),
+    ],
+)
+def test_bad_cartesian_input_is_refused_naming_the_field(tmp_path, toy_models, change, demo, message):
+    text = refused(tmp_path, {**SWEEP, **change}, **demo)
+    assert f"scene.yaml: {message}" in text and "\n" not in text
+
+
+@pytest.mark.parametrize("goal", ["home", 0.5, True], ids=["a name", "a number", "a boolean"])
+@pytest.mark.parametrize("robot", [True, False], ids=["robot", "no robot"])
+def test_a_goal_of_the_wrong_type_exits_2_saying_which_forms_a_goal_takes(tmp_path, toy_models, capsys, goal, robot):
+    scenario = {**SWEEP, "goal": goal}
+    if not robot:
+        scenario.pop("robot")
+    assert main(["solve", str(write(tmp_path, scenario)), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(
+        "scene.yaml: goal must be a joint vector [q1, ..., qn] (without a robot: the point [x, y, ...]) "
+        f"or a tool point {{position: [x, y, z]}}, got {goal!r}"
+    )
+    assert "\n" not in err and not (tmp_path / "r.json").exists()
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"goal": {"position": [0.5, 0.0, 0.0]}}, "goal.position needs a robot: block"),
+        ({"demonstration": {"file": "joints.csv", "space": "joint"}}, "demonstration.space joint needs a robot: block"),
+    ],
+)
+def test_without_a_robot_joint_space_and_cartesian_goals_are_refused(tmp_path, change, message):
+    scenario = {key: value for key, value in {**SWEEP, **change}.items() if key != "robot"}
+    text = refused(tmp_path, scenario)
+    assert f"scene.yaml: {message}" in text and "\n" not in text
+
+
+def test_without_a_robot_a_cartesian_demonstration_is_the_motion_itself(tmp_path):
+    plain = {key: value for key, value in SWEEP.items() if key != "robot"}
+    marked = {**plain, "demonstration": {"file": "joints.csv", "space": "cartesian"}}
+    one, other = load_scenario(write(tmp_path, plain)), load_scenario(write(tmp_path, marked))
+    np.testing.assert_array_equal(one.demonstration[1], other.demonstration[1])
+    np.testing.assert_array_equal(one.problem.dmp.weights, other.problem.dmp.weights)
+    assert one.ik is None and other.ik is None
+
+
+def test_a_tool_point_path_given_as_joints_says_how_to_mark_it_cartesian(tmp_path):
+    pytest.importorskip("mujoco")
+    text = refused(tmp_path, GEN3_REACH, start=(0.3, 0.0, 0.5), goal=(0.4, 0.0, 0.5))
+    assert "(a tool-point path t,x,y,z needs demonstration.space: cartesian)" in text

@@ -8,10 +8,14 @@ spline through the poses at knots spaced by their joint distance, with zero slop
 and its parameter follows the rest-to-rest minimum-jerk profile of time, so the record starts and
 ends at rest. No tremor is added: the experiments are about the arm's clearance, not the fit.
 
-The drawing is the exception: a pen kept on a board is a tool-point path, so its joint path comes
-from an inverse kinematics (:func:`drawing`): SciPy's bounded least squares on the tool point of
-the Panda's own FK, started at the previous sample's solution and pulled weakly (1e-2) towards
-the ready pose, so the joint path is as smooth as the pen's.
+The drawing and the block stacking are the exceptions: a pen kept on a board and a gripper over a
+stack are set by tool points, so their joint poses come from the library's inverse kinematics
+(:class:`cdmp.robots.ik.ToolIK`, the one a scenario's Cartesian demonstration goes through): the
+pose nearest the Panda's ready pose that puts the tool point on the target, 0.1 rad inside the
+joint limits, each search started at the previous pose, so that the hand keeps pointing down and
+the drawing's joint path is as smooth as the pen's. The stacking's path then goes through its
+three poses like the others (:func:`block_stacking`), and its new goal, over the taller stack, is
+printed for the scenario file.
 
 Run ``python src/cdmp/experiments/make_joint_demonstrations.py`` to regenerate the files next to
 this script.
@@ -64,7 +68,8 @@ DEMONSTRATIONS = {
 }
 """File name -> (duration in s, the joint poses (7,) the path passes through, in order)."""
 
-PANDA_READY = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+JOINT_MARGIN = 0.1
+"""How far (rad) the IK's poses keep inside the Panda's joint limits."""
 BOARD = {"center": np.array([0.45, 0.0, 0.30]), "half": np.array([0.10, 0.08]), "corner_radius": 0.02}
 """The rectangle the pen draws on the board z = 0.30 m, counter-clockwise seen from above, from the
 middle of its near edge back to it."""
@@ -104,26 +109,35 @@ def rounded_rectangle(u, center, half, corner_radius):
 def drawing(duration=4.0, rate=100.0):
     """The Panda drawing the board's rectangle with the pen: ``t`` (n,), ``q`` (n, 7) and the IK's
     largest tool-point error (m)."""
-    from scipy.optimize import least_squares
-
     from cdmp.robots import load_robot
-    from cdmp.shapes import NUMPY
+    from cdmp.robots.ik import ToolIK
 
-    arm = load_robot("panda", tool=PEN)
     t = np.linspace(0.0, duration, int(round(duration * rate)) + 1)
     targets = rounded_rectangle(minimum_jerk(t / duration), **BOARD)
-    q, path = PANDA_READY, []
-    for target in targets:
-        q = least_squares(
-            lambda v, y=target: np.r_[arm.tool_point(NUMPY, v[None])[0] - y, 1e-2 * (v - PANDA_READY)],
-            q,
-            bounds=(arm.lower + 0.1, arm.upper - 0.1),
-            xtol=1e-12,
-            ftol=1e-12,
-        ).x
-        path.append(q)
-    path = np.array(path)
-    return t, path, float(np.linalg.norm(arm.tool_point(NUMPY, path) - targets, axis=1).max())
+    path = ToolIK(load_robot("panda", tool=PEN), joint_margin=JOINT_MARGIN).solve(targets)
+    return t, path.q, path.max_error
+
+
+STACKING = {
+    "pick": [0.5, -0.25, 0.26],
+    "over": [0.5, 0.0, 0.36],
+    "place": [0.5, 0.25, 0.35],
+    "new_place": [0.5, 0.25, 0.40],
+}
+"""The Panda's hand (``panda_hand_tcp``, between the fingertips) in the block stacking, base frame
+(m): the block picked from the table (top at 0.2 m), carried over the middle of the table, and
+placed 5 cm above a stack of two 5 cm blocks (top at 0.30 m); in the new scene the stack has
+three (top at 0.35 m), so the new goal is 5 cm higher."""
+
+
+def block_stacking(duration=2.5):
+    """The Panda's taught pick and place: ``t`` (n,), ``q`` (n, 7), and the new goal (7,)."""
+    from cdmp.robots import load_robot
+    from cdmp.robots.ik import ToolIK
+
+    targets = [STACKING[k] for k in ("pick", "over", "place", "new_place")]
+    poses = ToolIK(load_robot("panda"), joint_margin=JOINT_MARGIN).solve(targets).q
+    return *joint_path(poses[:3], duration), poses[3]
 
 
 def minimum_jerk(u):
@@ -161,6 +175,9 @@ def main():
     t, q, error = drawing()
     write("panda_drawing_joints.csv", t, q)
     print(f"drawing: IK tool-point error at most {error * 1e3:.2f} mm")
+    t, q, goal = block_stacking()
+    write("panda_block_stacking_joints.csv", t, q)
+    print(f"block stacking: the goal over the taller stack is {np.round(goal, 4).tolist()}")
 
 
 if __name__ == "__main__":

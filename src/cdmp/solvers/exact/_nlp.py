@@ -3,20 +3,25 @@ and NLPs with room for a number of constraint points, built on first use and kep
 
 from __future__ import annotations
 
+import functools
+import threading
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
-from ..._cache import RecentCache
+from ..._cache import RecentCache, cached_functions
 from ...problem import ViaPoint
 from .._status import Outcome, SolverStatus, status_of
-from ._oracle import _Oracle, derivatives
+from ._oracle import _Oracle, differentiated
 
 _TIGHT = 0.995
 """Factor on the deviation bound, the limits and the target tolerances where the NLP imposes them:
 the dense check and :meth:`Problem.violations` accept them up to the bound itself."""
+_SHARED = RecentCache(8)
+"""The point function and the NLPs by capacity of each problem structure (:func:`structure_key`),
+shared by the planners of a thread: a new planner of a known structure builds nothing."""
 ZETA_BOUND = 20.0
 """Bound on every entry of ``zeta``, in units of :func:`zeta_unit`: solutions of the experiments
 stay below 1, and without a bound a start whose linearisation is poor (the nominal motion through
@@ -131,6 +136,52 @@ def target_function(d):
     return ca.Function("target", [y, q], [1 - ca.sumsqr(y - q[:d]) / q[d] ** 2])
 
 
+_CODE = ("shapes.py", "safe_set.py", "solvers/exact/_nlp.py", "solvers/exact/_oracle.py")
+"""The modules that make the point function and its derivatives (their cache key on disk)."""
+
+
+def point_key(problem):
+    """What :func:`point_function` is made of besides its inputs: the safe set's structure, the
+    dimension, the deviation bound and the limits."""
+    pr, lim = problem, problem.limits
+    bounds = tuple(None if b is None else b.tobytes() for b in (lim.max_speed, lim.max_acceleration))
+    return (type(pr.safe_set).__name__, pr.safe_set.structure(), pr.dmp.n_dims, pr.epsilon, bounds)
+
+
+def structure_key(problem):
+    """What the NLPs and their solvers are made of besides their inputs: :func:`point_key`, the
+    number of unknowns and targets, and the unit of ``zeta``."""
+    pr = problem
+    return (point_key(pr), pr.dmp.n_basis, len(pr.via_points), zeta_unit(pr))
+
+
+@functools.lru_cache(maxsize=4)
+def known_target_function(d):
+    """The :func:`differentiated` functions of :func:`target_function`, like
+    :func:`known_point_function`; once per process."""
+
+    def make():
+        target = target_function(d)
+        return [target, *differentiated(target)]
+
+    target, *derived = cached_functions(f"target {d}".encode(), make, _CODE)
+    return differentiated(target, derived)
+
+
+def known_point_function(problem):
+    """The :func:`differentiated` functions of the :func:`point_function` of a problem's whole
+    safe set, read from the cache on disk when a process made them for the same
+    :func:`point_key` before (in a new process, building and differentiating them took most of
+    the NLP's build)."""
+
+    def make():
+        point = point_function(problem)
+        return [point, *differentiated(point)]
+
+    point, *derived = cached_functions(repr(point_key(problem)).encode(), make, _CODE)
+    return differentiated(point, derived)
+
+
 def targets(problem):
     """Points the motion must pass within a tolerance: the via points, and the goal at ``t_end``,
     where the certificate checks it (with large perturbations, slow gains or large weights the DMP
@@ -205,20 +256,29 @@ class NLPs:
         every term (a safe set without terms to choose)."""
         if hasattr(problem.safe_set, "terms_near") and y is not None:
             self.kept = problem.safe_set.terms_near(y[::TERM_STRIDE], t[::TERM_STRIDE], TERM_REACH)
-        self._target = derivatives(target_function(problem.dmp.n_dims))
+        self._target = known_target_function(problem.dmp.n_dims)
         self.capacity, self.row_capacity, self.oracle, self._current = 0, 0, None, None
         self._impose(self.kept)
         self.deadline, self.time_out = np.inf, None
         """``time.perf_counter()`` at which the solve in progress stops, and how a run it stops ends."""
 
     def _impose(self, kept):
-        self._point = derivatives(
-            point_function(
-                self.problem, self.problem.safe_set.casadi_function(kept) if kept is not None else None
-            )
-        )
+        # the point function's :func:`differentiated` functions, made once per term set: the
+        # oracle of every NLP size maps them (differentiating or serializing a Gen3's for each
+        # size took 5 ms a time)
+        def make():
+            if kept is None:
+                return known_point_function(self.problem), RecentCache(KEPT_NLPS)
+            h = self.problem.safe_set.casadi_function(kept)
+            return differentiated(point_function(self.problem, h)), RecentCache(KEPT_NLPS)
+
+        # an arm's imposed terms change from task to task: its NLPs are its planner's own; the
+        # others are shared within a thread (an NLP holds the data of the solve in progress)
+        if kept is not None:
+            self._point, self._built = make()
+        else:
+            self._point, self._built = _SHARED.get((threading.get_ident(), structure_key(self.problem)), make)
         self.n_c = self._point[0].size1_out(0)
-        self._built = RecentCache(KEPT_NLPS)
 
     def widen(self, task, Z, idx):
         """Impose, besides the terms and bounds imposed, the terms within :data:`TERM_REACH`

@@ -48,7 +48,7 @@ class _Oracle:
     """
 
     def __init__(self, point, target, n_basis, n_dims, capacity, n_targets, n_rows=0):
-        # point, target: their functions' :func:`derivatives`
+        # point, target: their functions' :func:`differentiated`
         self.nb, self.d, self.capacity, self.n_targets = n_basis, n_dims, capacity, n_targets
         self.n_c = point[0].size1_out(0)
         self.n_g = capacity * self.n_c + n_targets * target[0].size1_out(0) + n_rows
@@ -252,11 +252,12 @@ class _Oracle:
             return (V * np.maximum(lam, floor)) @ V.T
 
 
-def derivatives(fun):
-    """``fun(u, *args) -> c`` with dense outputs: the values ``c`` (the line searches need no
-    Jacobian), the first derivatives ``(c, dc/du)``, and the second, the Hessian in ``u`` of
+def differentiated(fun, derived=None):
+    """``fun(u, *args) -> c`` with dense outputs: its values ``c`` (the line searches need no
+    Jacobian), its first derivatives ``(c, dc/du)``, and its second, the Hessian in ``u`` of
     ``lam . c`` (``lam`` an extra input); for :class:`_Oracle`, which maps them over its points.
-    Differentiated once per function (:data:`_DERIVED`)."""
+    Differentiated once per function (:data:`_DERIVED`), or ``derived`` taken as them (read from
+    the cache on disk)."""
 
     def differentiate():
         args = [ca.SX.sym(f"a{i}", fun.sparsity_in(i)) for i in range(fun.n_in())]
@@ -269,4 +270,4 @@ def derivatives(fun):
         )
         return value, first, second
 
-    return _DERIVED.get(fun.serialize(), differentiate)
+    return _DERIVED.get(fun.serialize(), (lambda: tuple(derived)) if derived else differentiate)
