@@ -24,9 +24,8 @@ CYCLE_TOL = 1e-3
 """An iterate within this fraction of the largest step of :data:`CYCLE_WINDOW` recent ones of
 an earlier iterate closes a cycle."""
 _DERIVED = RecentCache(16)
-"""Derivatives of point functions, by the function's serialized form: a planner differentiates
-its point function for every NLP size it builds, and a new planner of the same problem would do
-it again."""
+"""Derivatives of point functions, by the function's serialized form: a new planner of the same
+problem would differentiate its point function again."""
 
 
 class _Oracle:
@@ -39,21 +38,24 @@ class _Oracle:
     point, and their first and second derivatives with respect to ``u_k``, come from CasADi
     functions mapped over the points; the chain rule gives the Jacobian ``dc/du U_k`` and the
     Hessian ``2 lam_f I + sum_k U_k^T (sum_i lam_ki d2c_i/du2) U_k``. Targets (via points and the
-    goal) are handled the same way with ``u = y``. CasADi gets these as callbacks, so building
+    goal) are handled the same way with ``u = y``. Linear rows ``c0 + A vec(zeta) >= 0`` (the
+    per-axis bounds imposed) come last and add nothing to the Hessian. CasADi gets these as callbacks, so building
     the NLP differentiates nothing symbolically, and the point data change between solves without
     a rebuild.
 
     ``g`` is ordered point by point (``n_c`` constraints each, ``capacity`` points), then the
-    targets; ``zeta`` enters as ``vec(zeta)`` (column-major, index ``j n_basis + b``).
+    targets, then the ``n_rows`` linear rows; ``zeta`` enters as ``vec(zeta)`` (column-major, index ``j n_basis + b``).
     """
 
-    def __init__(self, point, target, n_basis, n_dims, capacity, n_targets):
+    def __init__(self, point, target, n_basis, n_dims, capacity, n_targets, n_rows=0):
+        # point, target: their functions' :func:`differentiated`
         self.nb, self.d, self.capacity, self.n_targets = n_basis, n_dims, capacity, n_targets
-        self.n_c = point.size1_out(0)
-        self.n_g = capacity * self.n_c + n_targets * target.size1_out(0)
+        self.n_c = point[0].size1_out(0)
+        self.n_g = capacity * self.n_c + n_targets * target[0].size1_out(0) + n_rows
+        self._rows = np.zeros(n_rows), np.zeros((n_rows, n_basis * n_dims))
         self._groups = [
-            [_Buffered(d) for d in _derivatives(f, n, batch)]
-            for f, n, batch in (
+            [_Buffered(f.map(m)) for f, m in zip(derived, (n, n, batch))]
+            for derived, n, batch in (
                 (point, capacity, min(ACTIVE_BATCH, capacity)),
                 (target, n_targets, n_targets),
             )
@@ -140,12 +142,15 @@ class _Oracle:
                 }
         return self._functions[plugin]
 
-    def set_data(self, t, nominal, sens, gamma, delta, p, targets, n_points):
+    def set_data(self, t, nominal, sens, gamma, delta, p, targets, n_points, rows=None):
         """Point data: times (capacity,), nominal ``y, dy/dt, d2y/dt2`` (capacity, d) each,
         sensitivities ``Phi, dPhi, ddPhi`` (capacity, n_basis) each, the ZBF rate, the
-        tightening, the safe-set parameters, the targets (:class:`~._nlp.Target`), and how many
-        of the points are used (the rest pad)."""
+        tightening, the safe-set parameters, the targets (:class:`~._nlp.Target`), how many
+        of the points are used (the rest pad), and the linear rows ``(c0 (n_rows,), A (n_rows,
+        n_basis d))`` (default: none)."""
         self._n_points = n_points
+        if rows is not None:
+            self._rows = rows
         (y_nom, v_nom, a_nom), (Phi, dPhi, ddPhi) = nominal, sens
         # u = (y, y_nominal - y, dy/dt, d2y/dt2) at the points, y at the targets
         self._base = [
@@ -158,7 +163,8 @@ class _Oracle:
             -np.array([tg.phi for tg in targets])[:, None, :],
         ]  # (m, blocks, n_basis)
         self._t = t
-        self._groups[0][0].inputs[1][:] = t  # the second derivatives get theirs per batch
+        for f in self._groups[0][:2]:  # the second derivatives get theirs per batch
+            f.inputs[1][:] = t
         for f in self._groups[0]:
             f.inputs[2][:] = gamma
             f.inputs[3][:] = delta
@@ -166,14 +172,14 @@ class _Oracle:
         for f in self._groups[1]:
             f.inputs[1][:] = np.array([tg.spec for tg in targets]).T
 
-    def _evaluate(self, z):
-        """The first derivatives (values and Jacobians) at the motion for ``z``; per group
-        (points, targets): the outputs."""
+    def _evaluate(self, z, order):
+        """The values (``order`` 0) or the values and Jacobians (``order`` 1) at the motion for
+        ``z``; per group (points, targets): the outputs."""
         Z = z.reshape(self.nb, self.d, order="F")
         out = []
         for group, base, S in zip(self._groups, self._base, self._S):
-            group[0].inputs[0][:] = (base + (S @ Z).reshape(len(S), -1)).T
-            out.append(group[0]())
+            group[order].inputs[0][:] = (base + (S @ Z).reshape(len(S), -1)).T
+            out.append(group[order]())
         return out
 
     def _second_derivatives(self, z, lam_g):
@@ -183,7 +189,7 @@ class _Oracle:
         Constraint points go :data:`ACTIVE_BATCH` at a time, the targets all at once."""
         Z = z.reshape(self.nb, self.d, order="F")
         offset = 0
-        for (_, f), base, S, m in zip(self._groups, self._base, self._S, (self._n_points, self.n_targets)):
+        for (*_, f), base, S, m in zip(self._groups, self._base, self._S, (self._n_points, self.n_targets)):
             lam = lam_g[offset : offset + f.inputs[-1].shape[0] * len(S)].reshape(len(S), -1)
             offset += lam.size
             # only points with a multiplier contribute (the active ones; never the padding)
@@ -201,17 +207,21 @@ class _Oracle:
 
     def values(self, z):
         """``g`` at ``z = vec(zeta)``; shape (n_g,)."""
-        return np.concatenate([c.T.ravel() for c, _ in self._evaluate(z)])
+        c0, A = self._rows
+        return np.concatenate([c.T.ravel() for (c,) in self._evaluate(z, 0)] + [c0 + A @ z])
 
     def jacobian(self, z):
         """``g`` (n_g,) and ``dg/dz`` (n_g, n_z), the latter flattened column by column."""
         values, rows = [], []
-        for (c, J), S in zip(self._evaluate(z), self._S):
+        for (c, J), S in zip(self._evaluate(z, 1), self._S):
             m, blocks, nb = S.shape
             values.append(c.T.ravel())
             # dc_i/du_(x, j) at point k, as (k, (i, j), x), times S[k, x, b]: rows (k, i), columns (j, b)
             J = J.reshape(c.shape[0], self.d, blocks, m, order="F").transpose(3, 0, 1, 2)
             rows.append(np.matmul(J.reshape(m, -1, blocks), S).reshape(-1, self.d * nb))
+        c0, A = self._rows
+        values.append(c0 + A @ z)
+        rows.append(A)
         return np.concatenate(values), np.vstack(rows).ravel(order="F")
 
     def hessian(self, z, lam_f, lam_g, floor=HESSIAN_FLOOR):
@@ -243,25 +253,21 @@ class _Oracle:
 
 
 def differentiated(fun, derived=None):
-    """``fun(u, *args) -> c`` with dense outputs: its first derivatives, ``(c, dc/du)``, and its
-    second, the Hessian in ``u`` of ``lam . c`` (``lam`` an extra input); differentiated once
-    per function (:data:`_DERIVED`), or ``derived`` taken as them (read from the cache on disk)."""
+    """``fun(u, *args) -> c`` with dense outputs: its values ``c`` (the line searches need no
+    Jacobian), its first derivatives ``(c, dc/du)``, and its second, the Hessian in ``u`` of
+    ``lam . c`` (``lam`` an extra input); for :class:`_Oracle`, which maps them over its points.
+    Differentiated once per function (:data:`_DERIVED`), or ``derived`` taken as them (read from
+    the cache on disk)."""
 
     def differentiate():
         args = [ca.SX.sym(f"a{i}", fun.sparsity_in(i)) for i in range(fun.n_in())]
         c = fun(*args)
         lam = ca.SX.sym("lam", c.numel())
+        value = ca.Function(f"{fun.name()}_0", args, [ca.densify(c)])
         first = ca.Function(f"{fun.name()}_1", args, [c, ca.densify(ca.jacobian(c, args[0]))])
         second = ca.Function(
             f"{fun.name()}_2", args + [lam], [ca.densify(ca.hessian(ca.dot(lam, c), args[0])[0])]
         )
-        return first, second
+        return value, first, second
 
     return _DERIVED.get(fun.serialize(), (lambda: tuple(derived)) if derived else differentiate)
-
-
-def _derivatives(fun, n, n_second):
-    """The :func:`differentiated` functions of ``fun``, the first mapped over ``n`` points, the
-    second over ``n_second``."""
-    first, second = differentiated(fun)
-    return first.map(n), second.map(n_second)
