@@ -44,12 +44,16 @@ import yaml
 
 DISTMAX = 0.1  # distances beyond it are reported as it (m)
 TOOL_RADIUS = 0.01  # the tool rod's radius, as cdmp's documentation states it (m)
-CLEAR_ENDS = 0.06  # start and goal poses kept this far from obstacles (the covers exceed the meshes by up to 43 mm)
+# start and goal poses this far from obstacles, and from themselves (the covers exceed the meshes
+# by up to 43 mm, 27 mm on the Gen3, whose forearm and second wrist link are never more than 58 mm apart)
+CLEAR_ENDS = 0.06
+SELF_ENDS = 0.045
 FINDINGS = Path("/work/audit_findings")
 findings = [FINDINGS]  # the folder in use (--findings)
 VALID = ("box", "sphere", "capsule", "wall", "table", "two", "moving", "limit", "tool")
 REFUSED = ("start collides", "start outside")
-KINDS = VALID + REFUSED + ("goal covered",)
+KINDS = VALID + ("moving late",) + REFUSED + ("goal covered",)
+TAIL = 60.0  # moving obstacles: the goal pose is checked this long after the exported motion (s)
 
 
 # ---------------------------------------------------------------------------------- the models
@@ -278,17 +282,23 @@ class Generator:
         for _ in range(200):
             ps = poses if poses is not None else [self.pose() for _ in range(self.rng.integers(2, 4))]
             t, q = demonstration(ps, float(self.rng.uniform(1.5, 3.0)))
-            if np.any(q < self.lo + inside) or np.any(q > self.hi - inside):
-                continue
-            X, _ = self.bare.poses(t[::5], q[::5])
-            if X[:, self.bare.robot, 2].min() < 0.0:  # every link above the floor the base stands on
-                continue
-            d = self.bare.distances(t[::5], q[::5], self.bare.pairs)
-            if d.size == 0 or d.min() > 0.01:
+            if self.acceptable(t, q, inside):
                 return t, q
             if poses is not None:
                 return None
         raise RuntimeError("no self-collision-free demonstration found")
+
+    def acceptable(self, t, q, inside=0.1):
+        """Whether the motion stays inside the limits by ``inside``, above the floor the base
+        stands on, 1 cm clear of itself, and SELF_ENDS clear of itself at the start and goal."""
+        if np.any(q < self.lo + inside) or np.any(q > self.hi - inside):
+            return False
+        k = np.r_[0 : len(t) : 5, len(t) - 1]
+        X, _ = self.bare.poses(t[k], q[k])
+        if X[:, self.bare.robot, 2].min() < 0.0:
+            return False
+        d = self.bare.distances(t[k], q[k])
+        return d.min() > 0.01 and min(d[0].min(), d[-1].min()) > SELF_ENDS
 
     def place(self, checker, t, q, k, geom, direction, target, shift):
         """The obstacle centre c = p + shift + s direction (p the geom's position at sample k)
@@ -317,10 +327,13 @@ class Generator:
         pairs = checker.pairs[~checker.is_self]
         return checker.distances(t, q, pairs).min(axis=1)
 
-    def obstacle(self, shape, t, q, tool=None, k=None, target=None, clear=(True, True), moving=False):
+    def obstacle(
+        self, shape, t, q, tool=None, k=None, target=None, clear=(True, True), moving=False, late=0.0
+    ):
         """``shape`` (with a placeholder centre) placed near a moving link of the arm at sample k
         (random in the middle of the motion), ``target`` (m) from the arm there; None when the
-        start or goal pose (those flagged in ``clear``) is within CLEAR_ENDS of it."""
+        start or goal pose (those flagged in ``clear``) is within CLEAR_ENDS of it. A ``moving``
+        one crosses that place ``late`` seconds after the arm was there."""
         rng = self.rng
         for _ in range(20):
             checker = Checker(self.arm, [shape], tool)
@@ -360,7 +373,7 @@ class Generator:
             if moving:
                 v = np.cross(direction, rng.normal(size=3))
                 v *= rng.uniform(0.05, 0.4) / np.linalg.norm(v)
-                placed = _moved(placed, _centre(placed) - v * t[kk])
+                placed = _moved(placed, _centre(placed) - v * (t[kk] + late))
                 placed["velocity"] = [float(x) for x in v]
             check = Checker(self.arm, [placed], tool)
             ends = []
@@ -380,16 +393,17 @@ class Generator:
         spec = {
             "robot": robot,
             "safe_set": {"blend": float(u(0.0, 0.01)), "margin": float(u(0.002, 0.01))},
-            "zbf": {"gamma": float(u(3.0, 30.0))},
+            "zbf": {"gamma": float(u(5.0, 20.0))},
         }
+        if kind == "limit":
+            return self.limit_scene(spec)
         t, q = self.motion()
         if kind in VALID and rng.random() < 0.3:  # a new goal: the nominal motion generalises to it
             goal = q[-1] + u(-0.25, 0.25, 7)
             p = t / t[-1]
             shifted = q + np.outer(p**3 * (10 - 15 * p + 6 * p**2), goal - q[-1])
-            if np.all(shifted > self.lo + 0.1) and np.all(shifted < self.hi - 0.1):
-                if self.bare.distances(t[::5], shifted[::5]).min() > 0.01:
-                    spec["goal"], q = [float(x) for x in goal], shifted
+            if self.acceptable(t, shifted):
+                spec["goal"], q = [float(x) for x in goal], shifted
         if kind in VALID and rng.random() < 0.25:  # faster than taught
             spec["tau"] = float(t[-1] * u(0.7, 1.0))
             t = t * spec["tau"] / t[-1]
@@ -424,8 +438,6 @@ class Generator:
             shapes = [self.obstacle({"type": "box", "center": [0, 0, 0], "half_extents": slab}, t, q)]
         elif kind == "two":
             shapes = [self.obstacle(rng.choice([box, ball])(), t, q) for _ in range(2)]
-        elif kind == "limit":
-            return self.limit_scene(spec)
         elif kind == "start collides":
             shapes = [self.obstacle(ball(), t, q, k=0, target=-0.02, clear=(False, True))]
         elif kind == "start outside":
@@ -433,6 +445,10 @@ class Generator:
             start = q[0].copy()
             start[j] = self.bare.upper[j] + u(0.02, 0.2)
             spec["start"] = [float(x) for x in start]
+        elif kind == "moving late":  # a ball crossing the goal pose after the motion has ended
+            late = float(u(0.5, 5.0))
+            target = float(u(-0.03, 0.03))
+            shapes = [self.obstacle(ball(), t, q, k=len(t) - 1, target=target, clear=(True, False), moving=True, late=late)]
         elif kind == "goal covered":
             shapes = [self.obstacle(ball(), t, q, k=len(t) - 1, target=-0.03, clear=(True, False))]
         if any(s is None for s in shapes):
@@ -518,6 +534,9 @@ def audit(arm, path, motion):
     robot = spec["robot"]
     checker = Checker(arm, spec["safe_set"].get("avoid", []), robot.get("tool"))
     t, q = motion
+    if any("velocity" in s for s in checker.obstacles):  # the arm rests at its goal; they go on
+        tail = np.arange(t[-1] + 0.01, t[-1] + TAIL, 0.01)
+        t, q = np.r_[t, tail], np.vstack([q, np.repeat(q[-1:], len(tail), axis=0)])
     found = checker.replay(t, q)
     margin = np.asarray(robot.get("joint_margin") or 0.0, float)
     return {
