@@ -50,7 +50,7 @@ CLEAR_ENDS = 0.06
 SELF_ENDS = 0.045
 FINDINGS = Path("/work/audit_findings")
 findings = [FINDINGS]  # the folder in use (--findings)
-VALID = ("box", "sphere", "capsule", "wall", "table", "two", "moving", "limit", "tool")
+VALID = ("box", "sphere", "capsule", "wall", "table", "two", "moving", "limit", "tool", "fold")
 REFUSED = ("start collides", "start outside")
 KINDS = VALID + ("moving late",) + REFUSED + ("goal covered",)
 TAIL = 60.0  # moving obstacles: the goal pose is checked this long after the exported motion (s)
@@ -277,20 +277,21 @@ class Generator:
         q = home + self.rng.uniform(-spread, spread, 7)
         return np.clip(q, self.lo + 0.15, self.hi - 0.15)
 
-    def motion(self, poses=None, inside=0.1):
-        """A demonstration through random poses, inside the limits by ``inside`` and clear of itself."""
-        for _ in range(200):
-            ps = poses if poses is not None else [self.pose() for _ in range(self.rng.integers(2, 4))]
+    def motion(self, poses=None, inside=0.1, fold=False):
+        """A demonstration through random poses, inside the limits by ``inside`` and clear of
+        itself (by less than 2 cm somewhere if it is to ``fold``); None if none was found."""
+        for _ in range(1 if poses is not None else 400 if fold else 200):
+            spread = 1.3 if fold else 0.9
+            ps = poses if poses is not None else [self.pose(spread) for _ in range(self.rng.integers(2, 4))]
             t, q = demonstration(ps, float(self.rng.uniform(1.5, 3.0)))
-            if self.acceptable(t, q, inside):
+            if self.acceptable(t, q, inside, fold):
                 return t, q
-            if poses is not None:
-                return None
-        raise RuntimeError("no self-collision-free demonstration found")
+        return None
 
-    def acceptable(self, t, q, inside=0.1):
+    def acceptable(self, t, q, inside=0.1, fold=False):
         """Whether the motion stays inside the limits by ``inside``, above the floor the base
-        stands on, 1 cm clear of itself, and SELF_ENDS clear of itself at the start and goal."""
+        stands on, 1 cm clear of itself (or between 0 and 2 cm somewhere, if it is to ``fold``),
+        and SELF_ENDS clear of itself at the start and goal."""
         if np.any(q < self.lo + inside) or np.any(q > self.hi - inside):
             return False
         k = np.r_[0 : len(t) : 5, len(t) - 1]
@@ -298,7 +299,8 @@ class Generator:
         if X[:, self.bare.robot, 2].min() < 0.0:
             return False
         d = self.bare.distances(t[k], q[k])
-        return d.min() > 0.01 and min(d[0].min(), d[-1].min()) > SELF_ENDS
+        ends = min(d[0].min(), d[-1].min()) > SELF_ENDS
+        return ends and (0.0 < d.min() < 0.02 if fold else d.min() > 0.01)
 
     def place(self, checker, t, q, k, geom, direction, target, shift):
         """The obstacle centre c = p + shift + s direction (p the geom's position at sample k)
@@ -397,7 +399,10 @@ class Generator:
         }
         if kind == "limit":
             return self.limit_scene(spec)
-        t, q = self.motion()
+        motion = self.motion(fold=kind == "fold")
+        if motion is None:
+            return None
+        t, q = motion
         if kind in VALID and rng.random() < 0.3:  # a new goal: the nominal motion generalises to it
             goal = q[-1] + u(-0.25, 0.25, 7)
             p = t / t[-1]
@@ -421,15 +426,15 @@ class Generator:
             if kind == "tool":
                 tool = [0.0, 0.0, float(u(0.05, 0.25))]
                 robot["tool"] = tool
+                ends = Checker(self.arm, [], tool).distances(t[[0, -1]], q[[0, -1]])
+                if ends.min() < SELF_ENDS:  # the tool, too, clear of the arm at the start and goal
+                    return None
             shapes = [self.obstacle(pick(), t, q, tool, moving=kind == "moving")]
         elif kind == "capsule":
             axis = rng.normal(size=3)
             half = axis / np.linalg.norm(axis) * u(0.05, 0.2)
-            shapes = [
-                self.obstacle(
-                    {"type": "capsule", "a": [*(-half)], "b": [*half], "radius": float(u(0.005, 0.05))}, t, q
-                )
-            ]
+            rod = str(rng.choice(["capsule", "cylinder"]))
+            shapes = [self.obstacle({"type": rod, "a": [*(-half)], "b": [*half], "radius": float(u(0.005, 0.05))}, t, q)]
         elif kind == "wall":
             thin = [float(u(0.005, 0.02)), float(u(0.2, 0.5)), float(u(0.2, 0.4))]
             shapes = [self.obstacle({"type": "box", "center": [0, 0, 0], "half_extents": thin}, t, q)]
