@@ -389,7 +389,9 @@ class Generator:
         return None
 
     def scene(self, kind):
-        """(scenario dict without the demonstration, t (n,), q (n, 7)), or None if placing failed."""
+        """(scenario dict without the demonstration, the demonstration t (n,), q (n, 7)), or None
+        if placing failed. Obstacles are placed on the nominal motion, which differs from the
+        demonstration where the scenario gives a new goal or ``tau``."""
         rng, u = self.rng, self.rng.uniform
         robot = {"model": self.arm, "joint_margin": 0.05}
         spec = {
@@ -402,12 +404,12 @@ class Generator:
         motion = self.motion(fold=kind == "fold")
         if motion is None:
             return None
-        t, q = motion
+        demo = t, q = motion
         if kind in VALID and rng.random() < 0.3:  # a new goal: the nominal motion generalises to it
             goal = q[-1] + u(-0.25, 0.25, 7)
             p = t / t[-1]
             shifted = q + np.outer(p**3 * (10 - 15 * p + 6 * p**2), goal - q[-1])
-            if self.acceptable(t, shifted):
+            if self.acceptable(t, shifted, fold=kind == "fold"):
                 spec["goal"], q = [float(x) for x in goal], shifted
         if kind in VALID and rng.random() < 0.25:  # faster than taught
             spec["tau"] = float(t[-1] * u(0.7, 1.0))
@@ -460,7 +462,7 @@ class Generator:
             return None
         if shapes:
             spec["safe_set"]["avoid"] = [_plain(s) for s in shapes]
-        return spec, t, q
+        return (spec, *demo)
 
     def limit_scene(self, spec):
         """A joint's limit tightened (``joint_margin``) between the start and goal values and the
