@@ -22,7 +22,9 @@ penetration (< 0) or a limit violation (> 1e-9 rad). Findings are appended to
 
     python benchmarks/bench_robot_suite.py [--n 20] [--seed 0] [--out DIR] [--collocation]
 
-(``--n`` scenes per robot; about 10-20 s per scene on the shared 2-core machine.)
+(``--n`` scenes per robot; about 8 s per scene with the exact method on the shared 2-core
+machine; ``--collocation`` adds 2-3 minutes per scene, where joint-space collocation builds its NLP
+over every term and then runs into its time limit.)
 """
 
 from __future__ import annotations
