@@ -571,7 +571,8 @@ def record(title, path, lines):
 def run_scene(arm, kind, path, method_args):
     """Solve one scene, check it independently, record what is wrong; the row for the report."""
     code, stderr, wall, result, motion, command = solve(path, method_args)
-    row = {"arm": arm, "kind": kind, "name": path.stem, "method": method_args[1], "code": code, "wall": wall}
+    row = {"arm": arm, "kind": kind, "name": path.stem, "path": path, "method": method_args[1], "code": code}
+    row["wall"] = wall
     said = [f"command: `{command}`", f"exit {code}, stderr:", "```", stderr.strip(), "```"]
     if code not in (0, 1, 2) or "Traceback" in stderr or len(stderr.strip().splitlines()) > 2:
         record(f"{arm} {kind}: exit {code} / traceback", path, said)
@@ -630,7 +631,7 @@ def report(rows):
             mine = [r for r in sel if r["arm"] == arm]
             count = [sum(r["code"] == c for r in mine) for c in (1, 2, 3)]
             certified = sum(r.get("certified", False) for r in mine)
-            print(f"| {arm} | {len(mine)} | {certified} | {count[0] - 0} | {count[1]} | {count[2]} |")
+            print(f"| {arm} | {len(mine)} | {certified} | {count[0]} | {count[1]} | {count[2]} |")
         print("\n| kind | scenes | certified | not certified | refused |")
         print("|---|---|---|---|---|")
         for kind in KINDS:
@@ -661,7 +662,7 @@ def report(rows):
             or r["check"]["limit"] > 1e-9
             or r["check"]["tightened limit"] > 1e-9
         ]
-        print(f"\nFALSE CERTIFICATES: {len(false)}" + "".join(f"\n  {r['arm']} {r['name']} {r['kind']}" for r in false))
+        print(f"\nFALSE CERTIFICATES: {len(false)}" + "".join(f"\n  {r['kind']}: {r['path']}" for r in false))
         solved = [r for r in sel if "total" in r]
         clearance = [min(r["check"]["obstacle"], r["check"]["self"]) for r in certified]
         print("\n| median / 90th percentile / worst | all solved scenes | certified scenes |")
