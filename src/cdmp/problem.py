@@ -140,7 +140,7 @@ class Problem:
         self.t_end = 3.0 * self.dmp.tau if self.t_end is None else float(self.t_end)
         if not self.t_end >= 3.0 * self.dmp.tau:
             raise FieldError("t_end", f"must be >= 3 tau = {3 * self.dmp.tau:.4g}, got {self.t_end!r}")
-        _, y, yd, _ = self.dmp.rollout(self.t_end, 200)
+        _, y, yd, _ = self.dmp.rollout(self.t_end, 200, acceleration=False)
         size = max(np.linalg.norm(np.ptp(y, axis=0)), np.linalg.norm(self.dmp.goal - self.dmp.y0))
         obstacle = self.safe_set.obstacle_size()
         if obstacle is not None and size < MOTIONLESS * obstacle:
@@ -168,11 +168,13 @@ class Problem:
                 )
         # a safe set that can say which of its terms refuses a pose (a robot's) says it
         why = getattr(self.safe_set, "describe", None)
-        h0 = float(self.safe_set.h(self.dmp.y0[None, :], 0.0)[0])
+        h0, hg = (
+            float(v)
+            for v in self.safe_set.h(np.stack([self.dmp.y0, self.dmp.goal]), np.array([0.0, self.t_end]))
+        )
         if h0 <= 0:
             more = f"; {why(self.dmp.y0, 0.0)}" if why else ""
             raise FieldError("start", f"{self.dmp.y0.tolist()} is not in the safe set (h = {h0:.4g}){more}")
-        hg = float(self.safe_set.h(self.dmp.goal[None, :], self.t_end)[0])
         if hg <= 0:
             more = f"; {why(self.dmp.goal, self.t_end)}" if why else ""
             raise FieldError("goal", f"{self.dmp.goal.tolist()} is not in the safe set (h = {hg:.4g}){more}")
