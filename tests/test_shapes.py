@@ -113,7 +113,10 @@ def test_casadi_gradient_equals_central_differences_away_from_kinks(name, data, 
     # kinks and strongly curved stretches show as a disagreement between two step sizes
     assume(np.allclose(fine, central_difference(shape, x, t, 1e-4), rtol=0, atol=1e-7))
     gradient = np.asarray(casadi_sdf(shape)(x, t, shape.params())[1]).ravel()
-    np.testing.assert_allclose(gradient, fine, rtol=0, atol=1e-6)
+    # each smoothed norm shifts the value it feeds by up to eps, which turns the gradient of the
+    # norm around it by up to eps / |that norm|: two nested norms, at distance |h| from the shape
+    smoothing = 2 * CASADI.eps / max(abs(float(shape(x[None], t)[0])), 1e-3)
+    np.testing.assert_allclose(gradient, fine, rtol=0, atol=1e-6 + smoothing)
 
 
 RESHAPED = {
