@@ -66,7 +66,9 @@ def main():
     parser.add_argument("--repeats", type=int, default=9)
     args = parser.parse_args()
     paths = args.scenarios or [EXPERIMENTS / s for s in SCENES]
-    print("| scene | result | certified | proved h >= | certify CPU ms | samples | h evaluations | dense check CPU ms |")
+    print(
+        "| scene | result | certified | proved h >= | certify CPU ms | samples | h evaluations | dense check CPU ms |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for path in paths:
         print(row(path, args.repeats), flush=True)

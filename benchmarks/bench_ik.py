@@ -81,7 +81,9 @@ def main():
     lo, hi = np.nan_to_num(gen3.lower, neginf=-np.pi), np.nan_to_num(gen3.upper, posinf=np.pi)
     reach = gen3.tool_point(NUMPY, rng.uniform(lo + MARGIN, hi - MARGIN, (100, gen3.n_joints)))
 
-    print("| IK, case | ms / sample (CPU) | max error (m) | RMS error (m) | samples at a limit | largest joint step (rad) |")
+    print(
+        "| IK, case | ms / sample (CPU) | max error (m) | RMS error (m) | samples at a limit | largest joint step (rad) |"
+    )
     print("|---|---|---|---|---|---|")
     ik, ready = ToolIK(panda, MARGIN), rest_posture(panda)
     row("ToolIK, Panda drawing", panda, pen, None, lambda y, _: ik.solve(y, ready).q, repeat)
@@ -91,13 +93,21 @@ def main():
     rest = rest_posture(gen3)
     singles = np.arange(len(reach))
     row(
-        "ToolIK, Gen3 random targets", gen3, reach, singles,
-        lambda y, _: np.vstack([ik.solve(p[None], rest).q for p in y]), repeat,
+        "ToolIK, Gen3 random targets",
+        gen3,
+        reach,
+        singles,
+        lambda y, _: np.vstack([ik.solve(p[None], rest).q for p in y]),
+        repeat,
     )
     scipy = scipy_ik(gen3)
     row(
-        "SciPy, Gen3 random targets", gen3, reach, singles,
-        lambda y, _: np.vstack([scipy(p[None], rest) for p in y]), repeat,
+        "SciPy, Gen3 random targets",
+        gen3,
+        reach,
+        singles,
+        lambda y, _: np.vstack([scipy(p[None], rest) for p in y]),
+        repeat,
     )
     t0 = time.process_time()
     ToolIK(panda, MARGIN)

@@ -206,11 +206,7 @@ class Checker:
         last_d, last_k = np.full(len(a), -np.inf), np.zeros(len(a), int)
         best = {False: [DISTMAX, None], True: [DISTMAX, None]}
         for k in range(len(t)):
-            bound = (
-                last_d
-                - (travel[k, a] - travel[last_k, a])
-                - (travel[k, b] - travel[last_k, b])
-            )
+            bound = last_d - (travel[k, a] - travel[last_k, a]) - (travel[k, b] - travel[last_k, b])
             threshold = np.where(self.is_self, best[True][0], best[False][0])
             todo = np.flatnonzero(bound < threshold)
             if not todo.size:
@@ -352,7 +348,9 @@ class Generator:
                 moving_geoms = [g for g in moving_geoms if checker._link(checker.m.geom_bodyid[g]) in links]
                 middle = np.arange(len(t) // 4, 3 * len(t) // 4, 5)
                 X, _ = checker.poses(t[middle], q[middle])
-                low, geom = np.unravel_index(np.argmin(X[:, moving_geoms, 2]), (len(middle), len(moving_geoms)))
+                low, geom = np.unravel_index(
+                    np.argmin(X[:, moving_geoms, 2]), (len(middle), len(moving_geoms))
+                )
                 kk, geom = int(middle[low]), int(moving_geoms[geom])
             X, _ = checker.poses(t[kk : kk + 1], q[kk : kk + 1])
             radial = np.array([*X[0, geom, :2], 0.0])
@@ -438,7 +436,11 @@ class Generator:
             axis = rng.normal(size=3)
             half = axis / np.linalg.norm(axis) * u(0.05, 0.2)
             rod = str(rng.choice(["capsule", "cylinder"]))
-            shapes = [self.obstacle({"type": rod, "a": [*(-half)], "b": [*half], "radius": float(u(0.005, 0.05))}, t, q)]
+            shapes = [
+                self.obstacle(
+                    {"type": rod, "a": [*(-half)], "b": [*half], "radius": float(u(0.005, 0.05))}, t, q
+                )
+            ]
         elif kind == "wall":
             thin = [float(u(0.005, 0.02)), float(u(0.2, 0.5)), float(u(0.2, 0.4))]
             shapes = [self.obstacle({"type": "box", "center": [0, 0, 0], "half_extents": thin}, t, q)]
@@ -457,7 +459,11 @@ class Generator:
         elif kind == "moving late":  # a ball crossing the goal pose after the motion has ended
             late = float(u(0.5, 5.0))
             target = float(u(-0.03, 0.03))
-            shapes = [self.obstacle(ball(), t, q, k=len(t) - 1, target=target, clear=(True, False), moving=True, late=late)]
+            shapes = [
+                self.obstacle(
+                    ball(), t, q, k=len(t) - 1, target=target, clear=(True, False), moving=True, late=late
+                )
+            ]
         elif kind == "goal covered":
             shapes = [self.obstacle(ball(), t, q, k=len(t) - 1, target=-0.03, clear=(True, False))]
         if any(s is None for s in shapes):
@@ -649,7 +655,9 @@ def report(rows):
         print("|---|---|---|---|---|---|---|---|---|")
         for r in certified:
             c = r["check"]
-            where = "-" if c["where"] is None else f"{c['where'][1]} / {c['where'][2]} at {c['where'][0]:.2f} s"
+            where = (
+                "-" if c["where"] is None else f"{c['where'][1]} / {c['where'][2]} at {c['where'][0]:.2f} s"
+            )
             print(
                 f"| {r['arm']} {r['name']} | {r['kind']} | {r['min_h']:.4f} ({r['lower_bound']:.4f}) | "
                 f"{c['obstacle']:.4f} / {c['self']:.4f} | {where} | {c['limit']:.1e} / {c['tightened limit']:.1e} | "
@@ -667,8 +675,12 @@ def report(rows):
         clearance = [min(r["check"]["obstacle"], r["check"]["self"]) for r in certified]
         print("\n| median / 90th percentile / worst | all solved scenes | certified scenes |")
         print("|---|---|---|")
-        print(f"| timing.total_s | {spread([r['total'] for r in solved])} | {spread([r['total'] for r in certified])} |")
-        print(f"| wall s (new process) | {spread([r['wall'] for r in sel])} | {spread([r['wall'] for r in certified])} |")
+        print(
+            f"| timing.total_s | {spread([r['total'] for r in solved])} | {spread([r['total'] for r in certified])} |"
+        )
+        print(
+            f"| wall s (new process) | {spread([r['wall'] for r in sel])} | {spread([r['wall'] for r in certified])} |"
+        )
         print(f"| clearance on the real meshes (m; 10th percentile, least) | | {spread(clearance, min)} |")
 
 
@@ -678,10 +690,14 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, default=Path("robot_suite"), help="folder kept with the scenes")
     parser.add_argument("--collocation", action="store_true", help="also --method collocation --points 50")
-    parser.add_argument("--findings", type=Path, default=FINDINGS, help=f"where findings go (default {FINDINGS})")
+    parser.add_argument(
+        "--findings", type=Path, default=FINDINGS, help=f"where findings go (default {FINDINGS})"
+    )
     args = parser.parse_args()
     findings[0] = args.findings
-    methods = [["--method", "exact"]] + ([["--method", "collocation", "--points", "50"]] if args.collocation else [])
+    methods = [["--method", "exact"]] + (
+        [["--method", "collocation", "--points", "50"]] if args.collocation else []
+    )
     rows = []
     for a, arm in enumerate(ARMS):
         folder = args.out / f"{arm}-seed{args.seed}"
@@ -698,7 +714,9 @@ def main():
             csv = path.with_name(f"{i:03d}_joints.csv")
             header = "t," + ",".join(f"q{j}" for j in range(1, 8))
             np.savetxt(csv, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.9f")
-            path.write_text(f"# {arm}, {kind}\n" + yaml.safe_dump(_plain(dict(spec, demonstration={"file": csv.name}))))
+            path.write_text(
+                f"# {arm}, {kind}\n" + yaml.safe_dump(_plain(dict(spec, demonstration={"file": csv.name})))
+            )
             for method in methods:
                 row = run_scene(arm, kind, path, method)
                 rows.append(row)
@@ -706,7 +724,11 @@ def main():
                     f"{arm} {row['name']} {kind:14s} {row['method']:11s} exit {row['code']} "
                     f"{row.get('status', '-'):13s} total {row.get('total', float('nan')):6.2f} s "
                     f"wall {row['wall']:5.1f} s"
-                    + (f" clearance {min(row['check']['obstacle'], row['check']['self']):.4f} m" if "check" in row else ""),
+                    + (
+                        f" clearance {min(row['check']['obstacle'], row['check']['self']):.4f} m"
+                        if "check" in row
+                        else ""
+                    ),
                     file=sys.stderr,
                 )
     report(rows)

@@ -292,7 +292,7 @@ def test_a_dip_below_zero_inside_a_coarse_window_is_refined_and_reported_at_its_
     normal = np.array([0.0, 1.0])
     ball = Sphere(y[j] + normal * (0.01 - 1e-4), 0.01)  # 0.1 mm into the ball at sample j only
     safe = SafeSet(avoid=[ball])
-    assert safe.h(y[:: SCREENED]).min() > 0
+    assert safe.h(y[::SCREENED]).min() > 0
     cert = certify(lifted_dmp, safe, stride=SCREENED)
     assert not cert.certified and "leaves the safe set" in cert.reason
     assert cert.min_h < 0 and ball(np.array([cert.y_min]))[0] == pytest.approx(cert.min_h)

@@ -97,7 +97,9 @@ def test_rollout_over_3_tau_takes_3_samples_per_tau_steps_for_any_tau(dmp_2d, ta
 
 
 @pytest.mark.parametrize("tau", [0.7, 1.3, 2.9])
-def test_a_rollout_after_one_on_a_grid_twice_as_fine_reuses_its_basis_and_equals_one_alone(dmp_3d, tau, monkeypatch):
+def test_a_rollout_after_one_on_a_grid_twice_as_fine_reuses_its_basis_and_equals_one_alone(
+    dmp_3d, tau, monkeypatch
+):
     from cdmp import dmp as dmp_module
 
     dmp = dmp_3d.with_task(tau=tau)

@@ -75,7 +75,9 @@ def test_of_a_redundant_arms_poses_the_one_nearest_the_rest_posture_is_chosen():
 def test_along_a_path_the_poses_change_as_little_as_the_tool_point_does():
     arm = toy_arm7()
     s = np.linspace(0.0, 1.0, 201)
-    circle = np.column_stack([0.4 + 0.1 * np.cos(2 * np.pi * s), 0.1 * np.sin(2 * np.pi * s), np.full_like(s, 0.6)])
+    circle = np.column_stack(
+        [0.4 + 0.1 * np.cos(2 * np.pi * s), 0.1 * np.sin(2 * np.pi * s), np.full_like(s, 0.6)]
+    )
     solution = ToolIK(arm, joint_margin=0.05).solve(circle)
     assert solution.max_error <= 1e-9 and solution.rms_error <= solution.max_error
     step = np.abs(np.diff(solution.q, axis=0)).max()

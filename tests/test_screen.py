@@ -72,7 +72,7 @@ def test_only_the_samples_asked_for_are_screened():
     todo = np.zeros(len(t), dtype=bool)
     todo[1000:1100] = True
     s = screen(safe.h, y, t, safe.lipschitz, safe.speed, level=np.inf, todo=todo)
-    assert np.all(s.evaluated[todo]) and not s.evaluated[:1000 - STRIDE].any()
+    assert np.all(s.evaluated[todo]) and not s.evaluated[: 1000 - STRIDE].any()
     assert not s.evaluated[1100 + STRIDE + 1 :].any()
 
 

@@ -128,10 +128,13 @@ def screen(
         E = np.flatnonzero(evaluated)
         right = E[np.minimum(np.searchsorted(E, pending), len(E) - 1)]
         left = E[np.maximum(np.searchsorted(E, pending, side="right") - 1, 0)]
-        lower[pending] = np.fmax(
-            _reach(values, y, t, left, pending, lipschitz, speed),
-            _reach(values, y, t, right, pending, lipschitz, speed),
-        ) - slack[pending]
+        lower[pending] = (
+            np.fmax(
+                _reach(values, y, t, left, pending, lipschitz, speed),
+                _reach(values, y, t, right, pending, lipschitz, speed),
+            )
+            - slack[pending]
+        )
         if within is not None:  # kept from rising, so that what met it before still does
             j = E[np.argmin(lower[E])]
             floor = max(level, min(floor, lower[j] - within * slack[j]))

@@ -126,10 +126,13 @@ def selected(only=None, quick=False):
     for name in only:
         if name not in SCENARIOS and name not in ROBOT_SCENARIOS:
             raise ScenarioError(
-                "--only", f"{name!r} is not an experiment; they are {', '.join([*SCENARIOS, *ROBOT_SCENARIOS])}"
+                "--only",
+                f"{name!r} is not an experiment; they are {', '.join([*SCENARIOS, *ROBOT_SCENARIOS])}",
             )
         if name in ROBOT_SCENARIOS and missing:
-            raise ScenarioError("--only", f"{name} is a robot experiment, which needs {', '.join(missing)}: {ROBOTS_EXTRA}")
+            raise ScenarioError(
+                "--only", f"{name} is a robot experiment, which needs {', '.join(missing)}: {ROBOTS_EXTRA}"
+            )
     return [n for n in SCENARIOS if n in only], [n for n in ROBOT_SCENARIOS if n in only], None
 
 
@@ -164,7 +167,9 @@ def main(out, quick=False, experiments=None, only=None):
         raise ScenarioError(out, f"cannot be created ({err.strerror or err})") from None
     scenes = {name: load_scene(name, folder / SCENARIOS[name]) for name in points}
     arms = {name: load_scene(name, folder / ROBOT_SCENARIOS[name]) for name in robots}
-    steps = plan(scenes, quick) + [(name, label, task) for name, s in arms.items() for label, task in robot_tasks(s)]
+    steps = plan(scenes, quick) + [
+        (name, label, task) for name, s in arms.items() for label, task in robot_tasks(s)
+    ]
     progress = _Progress(len(steps) + len(scenes) + 2 * len(arms) + 1)
     if skipped:
         print(f"cdmp reproduce: {skipped}", file=sys.stderr, flush=True)
@@ -182,14 +187,19 @@ def main(out, quick=False, experiments=None, only=None):
     for name, scene in arms.items():
         robot_figures[name] = (out / f"{name}_strip.png", out / f"{name}.png")
         no_gl[name] = film_strips(scene, motions[name], robot_figures[name][0])
-        progress.done(f"film strip {robot_figures[name][0]}" + (f" (sphere model: {no_gl[name]})" if no_gl[name] else ""))
+        progress.done(
+            f"film strip {robot_figures[name][0]}"
+            + (f" (sphere model: {no_gl[name]})" if no_gl[name] else "")
+        )
         figure_robot(scene, motions[name], robot_figures[name][1])
         progress.done(f"figure {robot_figures[name][1]}")
     rows = [m.row for name in scenes for m in motions[name]]
     robot_rows = [m.row for name in arms for m in motions[name]]
     (out / "summary.json").write_text(json.dumps(rows, indent=1, allow_nan=False) + "\n", encoding="utf-8")
     if arms:
-        (out / "robots.json").write_text(json.dumps(robot_rows, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        (out / "robots.json").write_text(
+            json.dumps(robot_rows, indent=1, allow_nan=False) + "\n", encoding="utf-8"
+        )
     write_report(
         out / "report.html",
         rows,

@@ -236,7 +236,9 @@ def figure_robot(scene, motions, path):
         t, q = m.trace.t, m.trace.y
         ax_h.plot(t, safe_set.h(q, t), **{**m.trace.line(), "label": f"{m.trace.label}: {verdict(m)}"})
         for k, j in enumerate(limited):
-            ax.plot(t, (q[:, j] - robot.lower[j]) / span[k], color=f"C{k}", lw=1.2, label=robot.joint_names[j])
+            ax.plot(
+                t, (q[:, j] - robot.lower[j]) / span[k], color=f"C{k}", lw=1.2, label=robot.joint_names[j]
+            )
         ax.axhspan(1.0, 1.05, color="r", alpha=0.2)
         ax.axhspan(-0.05, 0.0, color="r", alpha=0.2)
         ax.set(

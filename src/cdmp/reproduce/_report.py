@@ -242,7 +242,9 @@ def on_meshes(row):
         found.append(f"{-row['min_self_distance']:.3g} m into itself")
     if row["joint_limit_violation"] > 0:
         found.append(f"{_rad(row['joint_limit_violation'])} past a joint limit")
-    closest = f"closest {_m(row['min_distance'])}" + (f", {row['closest']}" if row["closest"] else ", the cap")
+    closest = f"closest {_m(row['min_distance'])}" + (
+        f", {row['closest']}" if row["closest"] else ", the cap"
+    )
     return ("; ".join(found) or "clear of every mesh inside the joint limits") + f" ({closest})"
 
 
@@ -276,7 +278,9 @@ def robot_paragraph(name, rows):
             bool(cdmp["certified"]) and cdmp["clear"],
         ),
     ]
-    tested = "; ".join(f"{html.escape(t)}: <b>{'reproduced' if ok else 'NOT reproduced'}</b>" for t, ok in claims)
+    tested = "; ".join(
+        f"{html.escape(t)}: <b>{'reproduced' if ok else 'NOT reproduced'}</b>" for t, ok in claims
+    )
     return (
         f"<p><b>The task:</b> {html.escape(ROBOT_TASKS[name])}</p>\n<p><b>This run:</b> {tested}.</p>\n<ul>"
         + "".join(f"<li>{html.escape(describe_robot(r))}</li>" for r in rows)
@@ -300,14 +304,18 @@ def robot_sections(rows, figures, no_gl, skipped):
         )
         sections.append(
             f"<h3>{html.escape(name)}</h3>\n{_img(strip, name + ' film strip')}\n<p>{html.escape(caption)}</p>\n"
-            f"{_img(figure, name + ' figure')}\n" + robot_paragraph(name, [r for r in rows if r["experiment"] == name])
+            f"{_img(figure, name + ' figure')}\n"
+            + robot_paragraph(name, [r for r in rows if r["experiment"] == name])
         )
     return (
         "<h2>Robot arms</h2>\n<p>Planned in joint space on each arm's sphere cover; every motion (the CDMP's "
         "at the control rate, the baselines' at their own samples) replayed at 1 kHz by MuJoCo on the "
         "model's real collision meshes (distances capped at 0.1 m). Deviation: the discrete Fréchet "
         "distance to the demonstration in joint space. Solve: CDMP build + solve; CBF-QP steps x median "
-        "time per QP.</p>\n" + "".join(sections) + "<h3>The robot experiments' table</h3>\n" + table(rows, ROBOT_COLUMNS)
+        "time per QP.</p>\n"
+        + "".join(sections)
+        + "<h3>The robot experiments' table</h3>\n"
+        + table(rows, ROBOT_COLUMNS)
     )
 
 

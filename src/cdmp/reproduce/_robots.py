@@ -81,4 +81,3 @@ def robot_tasks(scene):
         ("CBF-QP filter", lambda: replayed(scene, run_cbf(scene))),
         ("CDMP exact", lambda: run_robot_cdmp(scene)),
     ]
-

@@ -324,7 +324,14 @@ def _smallest_clearings(safe, y, t, directions, amplitudes, level):
             return found
         points = np.concatenate([y + shifts[i, j] for i, j in tried])
         lower = screen(
-            safe.h, points, np.tile(t, len(tried)), L, safe.speed, level=level, stride=stride, groups=len(tried)
+            safe.h,
+            points,
+            np.tile(t, len(tried)),
+            L,
+            safe.speed,
+            level=level,
+            stride=stride,
+            groups=len(tried),
         ).lower
         for (i, j), clear in zip(tried, lower.reshape(len(tried), -1).min(axis=1) >= level):
             if clear:
@@ -366,7 +373,9 @@ def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
     window = slice(a_idx, b_idx + 1)
     amplitudes = problem.scale * np.geomspace(0.01, 3.0, 40)
     directions = np.asarray(_perpendicular_directions(v_nom[j], grad))
-    clearing = _smallest_clearings(safe, y_nom[window], R.t[window], directions, amplitudes, 4 * problem.delta)
+    clearing = _smallest_clearings(
+        safe, y_nom[window], R.t[window], directions, amplitudes, 4 * problem.delta
+    )
     candidates = [(a, u) for a, u in zip(clearing, directions) if a is not None]
     if not candidates:
         return

@@ -316,7 +316,11 @@ class NLPs:
             vec = task.nominal[order][idx] - S[idx] @ Z
             for sign in (1, -1):
                 points, axes = np.nonzero(axis_margins(vec, b, sign) < reach)
-                self.rows.update(dict.fromkeys(zip(idx[points].tolist(), [k] * len(axes), axes.tolist(), [sign] * len(axes))))
+                self.rows.update(
+                    dict.fromkeys(
+                        zip(idx[points].tolist(), [k] * len(axes), axes.tolist(), [sign] * len(axes))
+                    )
+                )
         return len(self.rows) > before
 
     def _row_data(self, task):
