@@ -38,6 +38,13 @@ def test_an_unsolvable_scene_stops_at_its_time_limit_with_solver_failed(unsolvab
     assert_stopped_by_the_time_limit(result, 1.0, time.perf_counter() - t0)
 
 
+def test_collocation_whose_build_takes_the_whole_limit_runs_no_ipopt_iteration(unsolvable):
+    result = solve(unsolvable, method="collocation", time_limit=1e-3)
+    assert result.timing["build_s"] > 1e-3  # building 50 nodes takes longer than the limit
+    assert result.solver["iterations"] == 0 and result.solver["starts"] == 1
+    assert_stopped_by_the_time_limit(result, 1e-3, result.timing["total_s"])
+
+
 def test_a_planner_solve_takes_its_own_time_limit_over_the_planner_s(unsolvable):
     planner = Planner(unsolvable, time_limit=100.0)
     t0 = time.perf_counter()

@@ -277,9 +277,20 @@ def solve(problem, n_points=50, horizon=None, max_iter=500, ipopt_options=None, 
     t_start = time.perf_counter()
 
     def attempt(start):
-        zeta, cost, iterations, status, seconds = nlp.run(
-            nlp.pack(start.zeta, *_states(dmp, responses, start.zeta, t)), p
-        )
+        if time.perf_counter() >= t_call + limit:
+            # the build took the whole limit (CasADi cannot be stopped while it builds): IPOPT's
+            # first iteration alone could take as long again, so the start is only certified
+            zeta, cost, iterations, status, seconds = (
+                start.zeta,
+                float(np.sum(start.zeta**2)),
+                0,
+                time_limit_status(limit),
+                0.0,
+            )
+        else:
+            zeta, cost, iterations, status, seconds = nlp.run(
+                nlp.pack(start.zeta, *_states(dmp, responses, start.zeta, t)), p
+            )
         info = {
             "method": "collocation",
             "n_points": int(n_points),
