@@ -115,6 +115,16 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     assert np.linalg.eigvalsh(oracle.hessian(z, np.array([1.0]), 50 * lam)).min() >= 0.1 - 1e-9
 
 
+def test_hessian_entries_negligible_against_its_largest_are_set_to_zero_and_no_others():
+    from cdmp.solvers.exact._oracle import NEGLIGIBLE, _flushed
+
+    # subnormal and near-subnormal entries (LAPACK runs several times slower on them) go; an entry
+    # just above the threshold, however small, stays
+    a = np.array([2.0, -1e-300, 5e-324, 1e-20, -3 * NEGLIGIBLE, -0.5 * NEGLIGIBLE, 0.0])
+    assert _flushed(a.copy()).tolist() == [2.0, 0.0, 0.0, 1e-20, -3 * NEGLIGIBLE, 0.0, 0.0]
+    assert not _flushed(np.zeros((2, 2))).any()
+
+
 def test_a_noisy_demonstration_beside_a_thin_wall_reaches_its_goal_certified():
     # 2 mm of noise makes weights of ~17000 (100 times alpha_z beta_z times the motion size) and a
     # nominal motion that ends 1.9 mm from its goal at t_end (the tolerance is 1.3 mm): reaching it

@@ -23,6 +23,11 @@ CYCLE_WINDOW = 4
 CYCLE_TOL = 1e-3
 """An iterate within this fraction of the largest step of :data:`CYCLE_WINDOW` recent ones of
 an earlier iterate closes a cycle."""
+NEGLIGIBLE = np.finfo(float).eps ** 2
+"""Entries of the Lagrangian's Hessian below this fraction of its largest are set to zero
+(:func:`_flushed`): the second derivatives hold entries near and below the smallest normal double
+(the smooth minimum's underflowing weights), on which LAPACK's eigenvalues and BLAS's products run
+several times slower, and such entries are far below the rounding of any operation on the matrix."""
 _DERIVED = RecentCache(16)
 """Derivatives of point functions, by the function's serialized form: a new planner of the same
 problem would differentiate its point function again."""
@@ -202,7 +207,7 @@ class _Oracle:
                     f.inputs[1][0, : len(k)] = self._t[k]
                 f.inputs[-1][:] = 0.0
                 f.inputs[-1][:, : len(k)] = lam[k].T
-                W = f()[0].reshape(self.d, S.shape[1], self.d, S.shape[1], -1, order="F")
+                W = _flushed(f()[0]).reshape(self.d, S.shape[1], self.d, S.shape[1], -1, order="F")
                 yield W[..., : len(k)].transpose(4, 1, 0, 2, 3), S[k]
 
     def values(self, z):
@@ -237,7 +242,7 @@ class _Oracle:
             A = np.matmul(W.reshape(k, blocks * d * d, blocks), S)  # (k, (x, j, l), c)
             A = A.reshape(k * blocks, d * d * nb)
             H += (S.reshape(k * blocks, nb).T @ A).reshape(nb, d, d, nb).transpose(1, 0, 2, 3)
-        H = H.reshape(n, n)
+        H = _flushed(H.reshape(n, n))
         curvature = np.linalg.norm(H)  # of the constraints: a bound of their eigenvalues
         H += 2 * float(lam_f[0]) * np.eye(n)
         if not floor or curvature <= 2 * float(lam_f[0]) - floor:
@@ -250,6 +255,13 @@ class _Oracle:
         except np.linalg.LinAlgError:
             lam, V = np.linalg.eigh(H)
             return (V * np.maximum(lam, floor)) @ V.T
+
+
+def _flushed(a):
+    """``a`` with its entries below :data:`NEGLIGIBLE` times its largest set to zero, in place."""
+    magnitude = np.abs(a)
+    a[magnitude < NEGLIGIBLE * magnitude.max(initial=0.0)] = 0.0
+    return a
 
 
 def differentiated(fun, derived=None):
