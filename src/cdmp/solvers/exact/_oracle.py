@@ -24,10 +24,11 @@ CYCLE_TOL = 1e-3
 """An iterate within this fraction of the largest step of :data:`CYCLE_WINDOW` recent ones of
 an earlier iterate closes a cycle."""
 NEGLIGIBLE = np.finfo(float).eps ** 2
-"""Entries of the Lagrangian's Hessian below this fraction of its largest are set to zero
-(:func:`_flushed`): the second derivatives hold entries near and below the smallest normal double
-(the smooth minimum's underflowing weights), on which LAPACK's eigenvalues and BLAS's products run
-several times slower, and such entries are far below the rounding of any operation on the matrix."""
+"""Entries of the points' second derivatives and of the Lagrangian's Hessian below this fraction
+of the largest are set to zero (:func:`_flushed`): the smooth minimum's underflowing weights leave
+entries near and below the smallest normal double, on which LAPACK's eigenvalues and BLAS's
+products run several times slower, and such entries are far below the rounding of any operation
+on the matrix. The constraints and their Jacobian stay as evaluated."""
 _DERIVED = RecentCache(16)
 """Derivatives of point functions, by the function's serialized form: a new planner of the same
 problem would differentiate its point function again."""
