@@ -24,11 +24,6 @@ import numpy as np
 from cdmp.shapes import NUMPY
 
 
-def _cos_sin(ns):
-    # the shapes' namespaces carry no trigonometry; FK needs it only here
-    return (np.cos, np.sin) if ns is NUMPY else (ca.cos, ca.sin)
-
-
 def _zero(x):
     return isinstance(x, float) and x == 0.0
 
@@ -126,14 +121,12 @@ class Chain:
         Returns
         -------
         list of (R, p), one per link
-            ``R`` a 3 x 3 nested list and ``p`` a list of 3, each entry a float, an (n,) array or
-            a CasADi scalar.
+            ``R`` a 3 x 3 nested list and ``p`` a list of 3, each entry an (n,) array (views of
+            :meth:`frame_array`) or a CasADi scalar.
         """
-        cos, sin = _cos_sin(ns)
-        trig = {}
-        for j in range(self.n_joints):
-            qj = q[:, j] if ns is NUMPY else q[j]
-            trig[j] = (cos(qj), sin(qj))
+        if ns is NUMPY:
+            return [(list(list(row) for row in T[:, :3]), list(T[:, 3])) for T in self.frame_array(q)]
+        trig = {j: (ca.cos(q[j]), ca.sin(q[j])) for j in range(self.n_joints)}
         out = []
         for k in range(len(self.names)):
             M = self.local[k]
@@ -163,6 +156,37 @@ class Chain:
             out.append((R, p))
         return out
 
+    def frame_array(self, q):
+        """The poses of :meth:`frames` for numpy, as one array: the same ``L_k = M0 + M1 cos q_j +
+        M2 sin q_j`` and ``T_k = T_parent(k) L_k``, each step for all links or all configurations
+        in one product (the CasADi path spells out the entries to skip constant zeros; here a zero
+        factor adds an exact zero, so the values agree to rounding).
+
+        Parameters
+        ----------
+        q : array, shape (n, n_joints)
+
+        Returns
+        -------
+        array, shape (n_links, 3, 4, n)
+            ``[R | p]`` of every link, configurations last so that each entry is contiguous.
+        """
+        q = np.asarray(q, dtype=float)
+        n = q.shape[0]
+        # a fixed link reads the row of zeros appended last; its M1 and M2 are zero anyway
+        angle = np.vstack([q.T, np.zeros((1, n))])[self.joint]
+        M = self.local[..., None]
+        L = M[:, 0] + M[:, 1] * np.cos(angle)[:, None, None] + M[:, 2] * np.sin(angle)[:, None, None]
+        T = np.empty_like(L)
+        for k, up in enumerate(self.parent):
+            if up < 0:
+                T[k] = L[k]
+                continue
+            Rp = T[up, :, :3]
+            T[k] = Rp[:, 0, None] * L[k, 0] + Rp[:, 1, None] * L[k, 1] + Rp[:, 2, None] * L[k, 2]
+            T[k, :, 3] += T[up, :, 3]
+        return T
+
     def points(self, ns, q, link, local_points):
         """Points fixed in links, in the base frame.
 
@@ -175,22 +199,19 @@ class Chain:
         -------
         numpy: array (n, m, 3); casadi: (m, 3) expression
         """
-        frames = self.frames(ns, q)
         if ns is NUMPY:
-            # the same R x + p, for all points of a link at once, laid out (3, m, n) so that each
-            # coordinate of every point is one contiguous block
-            n, link = q.shape[0], np.asarray(link, dtype=int)
+            # the same R x + p as [R | p] [x; 1], all points of a link in one product, laid out
+            # (3, m, n) so that each coordinate of every point is one contiguous block
+            T = self.frame_array(q)
+            link = np.asarray(link, dtype=int)
             X = np.asarray(local_points, dtype=float).reshape(-1, 3)
-            out = np.empty((3, len(link), n))
-            for k in sorted(set(link.tolist())):
-                R, p = frames[k]
+            X = np.column_stack([X, np.ones(len(X))])
+            out = np.empty((3, len(link), T.shape[-1]))
+            for k in np.unique(link):
                 on = np.flatnonzero(link == k)
-                for r in range(3):
-                    out[r, on] = (
-                        sum(np.multiply.outer(X[on, i], np.broadcast_to(R[r][i], (n,))) for i in range(3))
-                        + p[r]
-                    )
+                out[:, on] = X[on] @ T[k]
             return out.transpose(2, 1, 0)
+        frames = self.frames(ns, q)
         rows = []
         for k, x in zip(link, local_points):
             R, p = frames[int(k)]
