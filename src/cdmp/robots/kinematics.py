@@ -172,11 +172,14 @@ class Chain:
             ``[R | p]`` of every link, configurations last so that each entry is contiguous.
         """
         q = np.asarray(q, dtype=float)
-        n = q.shape[0]
-        # a fixed link reads the row of zeros appended last; its M1 and M2 are zero anyway
-        angle = np.vstack([q.T, np.zeros((1, n))])[self.joint]
-        M = self.local[..., None]
-        L = M[:, 0] + M[:, 1] * np.cos(angle)[:, None, None] + M[:, 2] * np.sin(angle)[:, None, None]
+        n, links = q.shape[0], len(self.names)
+        # (1, cos q_j, sin q_j) of every joint; a fixed link reads the (1, 0, 0) appended last
+        basis = np.empty((self.n_joints + 1, 3, n))
+        basis[:, 0] = 1.0
+        basis[:-1, 1], basis[:-1, 2] = np.cos(q.T), np.sin(q.T)
+        basis[-1, 1:] = 0.0
+        M = self.local.reshape(links, 3, 12).transpose(0, 2, 1)
+        L = np.matmul(M, basis[self.joint]).reshape(links, 3, 4, n)
         T = np.empty_like(L)
         for k, up in enumerate(self.parent):
             if up < 0:
