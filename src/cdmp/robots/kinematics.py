@@ -7,11 +7,12 @@ is exactly affine in ``(cos q_j, sin q_j)``::
     L_k(q) = M0 + M1 cos q + M2 sin q            (3 x 4 constant matrices)
 
 because a rotation by ``q`` about the unit axis ``a`` is ``R(q) = a a^T + cos q (I - a a^T) +
-sin q [a]_x`` (Rodrigues). ``T_k = T_parent(k) L_k`` then gives every frame. The same code builds
-numpy arrays batched over ``n`` configurations (``q`` of shape (n, n_joints), each entry an (n,)
-array) and CasADi expressions of one configuration (``q`` of shape (n_joints, 1)), whose
-derivatives CasADi takes exactly. Constant zero factors are skipped, so the CasADi graphs stay
-as small as a hand-expanded formula.
+sin q [a]_x`` (Rodrigues). ``T_k = T_parent(k) L_k`` then gives every frame. These two products
+build CasADi expressions of one configuration (``q`` of shape (n_joints, 1)), entry by entry with
+constant zero factors skipped so that the graphs stay as small as a hand-expanded formula and
+CasADi takes their derivatives exactly; and numpy arrays of ``n`` configurations (``q`` of shape
+(n, n_joints)), each product over whole arrays, since a Python step per entry cost about 1 ms a
+call whatever ``n``.
 """
 
 from __future__ import annotations

@@ -171,16 +171,9 @@ class Robot:
 
     def link_frames(self, q):
         """Poses of every chain link: ``R`` (n, n_links, 3, 3) and ``p`` (n, n_links, 3)."""
-        q = _batch(NUMPY, q)
-        n = q.shape[0]
-        frames = self.chain.frames(NUMPY, q)
-
-        def arr(v):
-            return np.broadcast_to(np.asarray(v, float), (n,))
-
-        R = np.stack([np.stack([np.stack([arr(v) for v in row], -1) for row in F[0]], -2) for F in frames], 1)
-        p = np.stack([np.stack([arr(v) for v in F[1]], -1) for F in frames], 1)
-        return R, p
+        T = self.chain.frame_array(_batch(NUMPY, q))
+        R, p = T[:, :, :3].transpose(3, 0, 1, 2), T[:, :, 3].transpose(2, 0, 1)
+        return np.ascontiguousarray(R), np.ascontiguousarray(p)
 
 
 @functools.lru_cache(maxsize=8)
