@@ -211,7 +211,7 @@ class Chain:
             X = np.asarray(local_points, dtype=float).reshape(-1, 3)
             X = np.column_stack([X, np.ones(len(X))])
             out = np.empty((3, len(link), T.shape[-1]))
-            for k in np.unique(link):
+            for k in sorted(set(link.tolist())):  # not np.unique: its first call imports numpy.ma
                 on = np.flatnonzero(link == k)
                 out[:, on] = X[on] @ T[k]
             return out.transpose(2, 1, 0)
