@@ -7,6 +7,7 @@ import pytest
 from conftest import min_jerk_demo
 
 from cdmp import DMP, Limits, Problem, SafeSet, Sphere, solve
+from cdmp.solvers import collocation
 from cdmp.solvers.exact import Planner
 
 SLACK = 0.2
@@ -38,11 +39,15 @@ def test_an_unsolvable_scene_stops_at_its_time_limit_with_solver_failed(unsolvab
     assert_stopped_by_the_time_limit(result, 1.0, time.perf_counter() - t0)
 
 
-def test_collocation_whose_build_takes_the_whole_limit_runs_no_ipopt_iteration(unsolvable):
+def test_collocation_whose_build_takes_the_whole_limit_runs_no_ipopt(unsolvable, monkeypatch):
+    def ipopt(*_):
+        raise AssertionError("IPOPT ran after the build had taken the whole time limit")
+
+    monkeypatch.setattr(collocation._Transcription, "run", ipopt)
     result = solve(unsolvable, method="collocation", time_limit=1e-3)
     assert result.timing["build_s"] > 1e-3  # building 50 nodes takes longer than the limit
-    assert result.solver["iterations"] == 0 and result.solver["starts"] == 1
-    assert_stopped_by_the_time_limit(result, 1e-3, result.timing["total_s"])
+    assert result.status == "solver_failed" and not result.certified
+    assert "time limit of 0.001 s reached" in result.message and result.solver["starts"] == 1
 
 
 def test_a_planner_solve_takes_its_own_time_limit_over_the_planner_s(unsolvable):
