@@ -331,6 +331,18 @@ def test_internal_error_exits_3_in_two_lines_and_removes_the_previous_result(fol
     assert "--debug" in second
 
 
+def test_a_value_error_inside_a_solver_is_a_bug_not_an_input_error(folder, capsys, monkeypatch):
+    """Only a solver's refusal of the problem (a FieldError naming the option) is the user's; any
+    other ValueError from inside it exits 3, so that a bug is not reported as bad input."""
+
+    def broken(*args, **kwargs):
+        raise ValueError("operands could not be broadcast together")
+
+    monkeypatch.setattr("cdmp.scenario.solve", broken)
+    code, err = run(["solve", str(folder / "solvable.yaml"), "--out", str(folder / "r.json")], capsys)
+    assert code == 3 and "bug in cdmp" in err and not (folder / "r.json").exists()
+
+
 def test_debug_flag_shows_the_traceback_of_an_internal_error(folder, capsys, monkeypatch):
     monkeypatch.setattr("cdmp.scenario.Scenario.solve", crash)
     assert main(["solve", str(folder / "solvable.yaml"), "--out", str(folder / "r.json"), "--debug"]) == 3

@@ -336,8 +336,10 @@ class Scenario:
         Raises
         ------
         ScenarioError
-            If the method refuses the problem (a solver raises ``ValueError`` for a feature it does
-            not support, such as via points with collocation).
+            If the method refuses the problem or its options (a solver raises a
+            :class:`~cdmp.errors.FieldError` for a feature it does not support, such as via points
+            with collocation, or an option out of range). Any other error inside a solver is a bug
+            and is not turned into an input error.
         """
         method = method or self.method
         n_points = self.n_points if n_points is None else n_points
@@ -345,7 +347,7 @@ class Scenario:
         time_limit = self.time_limit if time_limit is None else time_limit
         try:
             result = solve(self.problem, method, time_limit=time_limit, **options)
-        except ValueError as err:
+        except FieldError as err:
             raise ScenarioError(
                 self.path, f"solver.method {method} cannot solve this scenario: {err}"
             ) from err

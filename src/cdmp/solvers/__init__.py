@@ -51,7 +51,7 @@ def solve(problem, method="exact", time_limit=None, **options):
     elif method == "collocation":
         from .collocation import solve as run
     else:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        raise FieldError("method", f"must be one of {METHODS}, got {method!r}")
     return run(problem, time_limit=time_limit, **options)
 
 

@@ -36,6 +36,7 @@ import numpy as np
 
 from .._interp import interpolate
 from ..dmp import forcing_features, phase
+from ..errors import FieldError
 from . import time_budget
 from ._casadi import _Callback
 from ._status import status_of, time_limit_status
@@ -248,13 +249,13 @@ def solve(problem, n_points=50, horizon=None, max_iter=500, ipopt_options=None, 
     t_call = time.perf_counter()
     limit = time_budget(time_limit, "collocation")
     if problem.via_points:
-        raise ValueError("via points are not supported by the collocation method; use method='exact'")
+        raise FieldError("via_points", "are not supported by the collocation method; use method='exact'")
     if int(n_points) != n_points or not 2 <= n_points <= MAX_POINTS:
-        raise ValueError(f"n_points must be an integer from 2 to {MAX_POINTS}, got {n_points!r}")
+        raise FieldError("n_points", f"must be an integer from 2 to {MAX_POINTS}, got {n_points!r}")
     dmp = problem.dmp
     horizon = 2.0 * dmp.tau if horizon is None else float(horizon)
     if not (np.isfinite(horizon) and horizon > 0):
-        raise ValueError(f"horizon must be > 0, got {horizon!r}")
+        raise FieldError("horizon", f"must be > 0, got {horizon!r}")
     t = np.linspace(0.0, horizon, int(n_points))
     responses = dmp.responses(max(problem.t_end, horizon))
     y_nominal, _ = _states(dmp, responses, np.zeros_like(dmp.weights), t)

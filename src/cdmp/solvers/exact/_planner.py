@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from ...errors import FieldError
 from .. import time_budget
 from .._status import time_limit_status
 from ..shared import Start, conclude, first_certified, initial_guesses, one_blas_thread
@@ -72,12 +73,12 @@ class Planner:
         self.max_starts = max_starts
         unknown = [n for n in nlp_solvers if n not in NLP_SOLVERS]
         if unknown or not nlp_solvers:
-            raise ValueError(f"nlp_solvers must be names from {sorted(NLP_SOLVERS)}, got {nlp_solvers!r}")
+            raise FieldError("nlp_solvers", f"must be names from {sorted(NLP_SOLVERS)}, got {nlp_solvers!r}")
         self.nlp_solvers = tuple(nlp_solvers)
         span = problem.t_end / problem.dmp.tau
         n_points = int(round(10 * span)) + 1 if n_points is None else int(n_points)
         if not 2 <= n_points <= MAX_POINTS:
-            raise ValueError(f"n_points must be from 2 to {MAX_POINTS}, got {n_points}")
+            raise FieldError("n_points", f"must be from 2 to {MAX_POINTS}, got {n_points}")
         self.samples_per_tau = max(samples_per_tau, int(np.ceil(n_points / span)))
         self.R = responses(problem.dmp, problem.t_end, self.samples_per_tau)
         # t = 0 is left out: the start state is fixed, so no zeta can change h or dh/dt there
