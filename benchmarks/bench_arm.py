@@ -29,13 +29,13 @@ from conftest import min_jerk_demo
 from cdmp import DMP, Problem, SafeSet, solve
 from cdmp.joint_safe_set import JointSafeSet
 from cdmp.robots import load_robot
+from cdmp.robots.ik import REST
 from cdmp.scenario import load_scenario
 from cdmp.shapes import Box
 from cdmp.solvers.exact import Planner
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "src" / "cdmp" / "experiments"
-GEN3_HOME = np.array([0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57])
-PANDA_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+GEN3_HOME, PANDA_HOME = REST["kinova_gen3"], REST["panda"]
 ACROSS = ([0, 0.05, 0], [0, 0, 0.05], [0, -0.05, 0], [0, 0, -0.05])
 """Moves of the obstacle for the re-plans, in turn (metres, base frame): along y and z."""
 ON_BOARD = ([0.05, 0, 0], [0, 0.05, 0], [-0.05, 0, 0], [0, -0.05, 0])

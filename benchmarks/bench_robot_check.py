@@ -16,6 +16,7 @@ import casadi as ca
 import numpy as np
 
 from cdmp.robots import load_robot
+from cdmp.robots.ik import REST
 from cdmp.robots.mujoco_check import check_motion, execute_motion
 from cdmp.shapes import CASADI, NUMPY, Box, HalfSpace, Sphere
 
@@ -50,7 +51,7 @@ def main():
     cases = {
         "kinova_gen3": (np.zeros(7), np.array([0.8, 0.9, 0.0, 1.2, 0.0, 0.8, 0.0])),
         "panda": (
-            np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]),
+            REST["panda"],
             np.array([0.8, 0.3, 0.0, -1.8, 0.0, 2.0, 0.785]),
         ),
     }

@@ -27,8 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
+from cdmp.robots.ik import REST
+
 HERE = Path(__file__).resolve().parent
-GEN3_HOME = np.array([0.0, 0.26, 3.14, -2.27, 0.0, 0.96, 1.57])
+GEN3_HOME = REST["kinova_gen3"]
 """Kinova's home pose of the Gen3 (tool forward at 0.43 m height)."""
 GEN3_LOW = GEN3_HOME + [0.0, 0.5, 0.0, 0.6, 0.0, -0.3, 0.0]
 """The Gen3 leaning forward: the flange 0.66 m out at 0.32 m height, above the table."""
