@@ -155,17 +155,23 @@ def structure_key(problem):
     return (point_key(pr), pr.dmp.n_basis, len(pr.via_points), zeta_unit(pr))
 
 
+def _known(key, build):
+    """The :func:`differentiated` functions of the function ``build()`` makes, read from the cache
+    on disk under ``key`` (bytes) when a process made them before, else made and stored there."""
+
+    def make():
+        function = build()
+        return [function, *differentiated(function)]
+
+    function, *derived = cached_functions(key, make, _CODE)
+    return differentiated(function, derived)
+
+
 @functools.lru_cache(maxsize=4)
 def known_target_function(d):
     """The :func:`differentiated` functions of :func:`target_function`, like
     :func:`known_point_function`; once per process."""
-
-    def make():
-        target = target_function(d)
-        return [target, *differentiated(target)]
-
-    target, *derived = cached_functions(f"target {d}".encode(), make, _CODE)
-    return differentiated(target, derived)
+    return _known(f"target {d}".encode(), lambda: target_function(d))
 
 
 def known_point_function(problem):
@@ -173,13 +179,7 @@ def known_point_function(problem):
     safe set, read from the cache on disk when a process made them for the same
     :func:`point_key` before (in a new process, building and differentiating them took most of
     the NLP's build)."""
-
-    def make():
-        point = point_function(problem)
-        return [point, *differentiated(point)]
-
-    point, *derived = cached_functions(repr(point_key(problem)).encode(), make, _CODE)
-    return differentiated(point, derived)
+    return _known(repr(point_key(problem)).encode(), lambda: point_function(problem))
 
 
 def targets(problem):
