@@ -372,7 +372,7 @@ class JointSafeSet:
             )
         if k < n_lim + m:
             i = k - n_lim
-            shape = self._worst_shape(self.world, self.robot.centers(NUMPY, q)[0, i], t)
+            shape = self.world.worst_shape(self.robot.centers(NUMPY, q)[0, i], t)
             return (
                 f"worst term: the world's {shape} against a sphere of {self._link(i)} ({1e3 * value:.1f} mm"
                 f"{self._excess([i])})"
@@ -383,7 +383,7 @@ class JointSafeSet:
                 f"worst term: self collision of {self._link(i)} / {self._link(j)} ({1e3 * value:.1f} mm"
                 f"{self._excess([i, j])})"
             )
-        shape = self._worst_shape(self.tool, self.robot.tool_point(NUMPY, q)[0], t)
+        shape = self.tool.worst_shape(self.robot.tool_point(NUMPY, q)[0], t)
         return f"worst term: the tool point's {shape} ({1e3 * value:.1f} mm)"
 
     def _link(self, sphere):
@@ -397,14 +397,3 @@ class JointSafeSet:
         if not known or None in known:
             return "; the collision cover may be larger than the meshes"
         return f"; the collision cover may be up to {1e3 * max(known):.0f} mm larger than the meshes"
-
-    @staticmethod
-    def _worst_shape(safe_set, point, t):
-        """``avoid[k] (kind)`` or ``stay_inside[k] (kind)``: the shape of ``safe_set`` whose term
-        is smallest at ``point`` (3,)."""
-        x = [np.array([c]) for c in point]
-        named = [(f"avoid[{k}]", s, 1.0) for k, s in enumerate(safe_set.avoid)]
-        named += [(f"stay_inside[{k}]", s, -1.0) for k, s in enumerate(safe_set.stay_inside)]
-        values = [sign * float(np.ravel(s.sdf_at(NUMPY, x, t, s.params()))[0]) for _, s, sign in named]
-        name, shape, _ = named[int(np.argmin(values))]
-        return f"{name} ({shape.kind})"

@@ -151,13 +151,26 @@ class SafeSet:
         return min(radii) if radii else None
 
     # ------------------------------------------------------------------ the barrier function
-    def _formula(self, ns, x, t, p):
+    def _values(self, ns, x, t, p):
+        """Each shape's term of ``h`` (its signed SDF), in the order of :attr:`shapes`."""
         values, offset = [], 0
         for shape, sign in self._terms:
             n = len(shape.params())
             values.append(sign * shape.sdf_at(ns, x, t, p[offset : offset + n]))
             offset += n
-        return fold(ns, values, self.blend) - self.margin
+        return values
+
+    def _formula(self, ns, x, t, p):
+        return fold(ns, self._values(ns, x, t, p), self.blend) - self.margin
+
+    def worst_shape(self, x, t=0.0):
+        """``avoid[k] (kind)`` or ``stay_inside[k] (kind)``: the shape whose term of ``h`` is
+        smallest at the point ``x`` (d,), for an error message."""
+        values = self._values(NUMPY, [np.array([c], dtype=float) for c in x], t, self.params())
+        k = int(np.argmin([float(np.ravel(v)[0]) for v in values]))
+        n_avoid = len(self.avoid)
+        group, i = ("avoid", k) if k < n_avoid else ("stay_inside", k - n_avoid)
+        return f"{group}[{i}] ({self.shapes[k].kind})"
 
     def h(self, X, t=0.0):
         """Barrier function ``h(x, t)`` on batched points (exact SDFs).
