@@ -116,10 +116,13 @@ class _Transcription:
         n, (nb, d) = len(t), dmp.weights.shape
         self.shape = (nb, d)
         tau, delta = dmp.tau, problem.delta
-        zeta = ca.SX.sym("zeta", nb, d)
-        Y = ca.SX.sym("y", d, n)
-        Z = ca.SX.sym("z", d, n)
-        p = ca.SX.sym("p", len(safe.params()))
+        # MX graph: the safe set's function stays one mapped call, so the NLP's derivatives are
+        # made from one copy of it; inlined as SX they were made for every node, which costs
+        # more than the solve on every scene measured and far more on a whole arm
+        zeta = ca.MX.sym("zeta", nb, d)
+        Y = ca.MX.sym("y", d, n)
+        Z = ca.MX.sym("z", d, n)
+        p = ca.MX.sym("p", len(safe.params()))
         W = dmp.weights - zeta
         goal = ca.DM(dmp.goal)
 
