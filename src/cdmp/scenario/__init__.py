@@ -60,13 +60,13 @@ from pydantic import (
     model_validator,
 )
 
-from .dmp import DMP
-from .errors import FieldError, ScenarioError
-from .joint_safe_set import JointSafeSet
-from .problem import Limits, Problem, ViaPoint
-from .safe_set import SafeSet
-from .shapes import NUMPY, Box, Capsule, Cone, Cylinder, HalfSpace, Moving, Polytope, Sphere
-from .solvers import METHODS, solve
+from ..dmp import DMP
+from ..errors import FieldError, ScenarioError
+from ..joint_safe_set import JointSafeSet
+from ..problem import Limits, Problem, ViaPoint
+from ..safe_set import SafeSet
+from ..shapes import NUMPY, Box, Capsule, Cone, Cylinder, HalfSpace, Moving, Polytope, Sphere
+from ..solvers import METHODS, solve
 
 MIN_SAMPLES = 4
 MAX_ABS = 1e9
@@ -376,7 +376,7 @@ def _check_in_mujoco(result, robot, world):
     try:
         import mujoco  # noqa: F401 -- the check needs it; without it the result says so
 
-        from .robots.mujoco_check import check_plan
+        from ..robots.mujoco_check import check_plan
     except ImportError:
         result.mujoco_check = {"ran": False, "reason": "mujoco (the robots extra) is not installed"}
         return
@@ -738,7 +738,7 @@ _PROBLEM_FIELDS = {"gamma": "zbf.gamma", "epsilon": "max_deviation"}
 def _robot(file, spec):
     """The robot model, loaded only for a ``robot:`` scenario (the models are an optional extra)."""
     try:
-        from .robots import load_robot
+        from ..robots import load_robot
     except ImportError:
         raise ScenarioError(
             file, "robot: robot models need the optional extra; install it with pip install 'cdmp[robots]'"
@@ -794,7 +794,7 @@ def _joint_task(file, spec, T, Y, robot):
         return Y, spec, None
     if not cartesian and position is None:
         return Y, spec, None
-    from .robots.ik import IKSolution, ToolIK
+    from ..robots.ik import IKSolution, ToolIK
 
     n, tolerance = len(robot.joint_names), spec.demonstration.ik_tolerance
     if cartesian and Y.shape[1] != 3:
