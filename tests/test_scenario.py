@@ -11,7 +11,6 @@ import pytest
 import yaml
 from conftest import min_jerk_demo
 
-import cdmp.scenario as scenario_module
 from cdmp import Box, Moving, Sphere
 from cdmp.scenario import ScenarioError, load_scenario
 
@@ -461,12 +460,12 @@ def test_demonstration_that_is_not_a_regular_file_is_refused(folder, file, expec
 
 
 def test_input_file_beyond_the_size_bound_is_refused(folder, monkeypatch):
-    monkeypatch.setattr(scenario_module, "MAX_FILE_BYTES", 1000)
+    monkeypatch.setattr("cdmp.scenario._files.MAX_FILE_BYTES", 1000)  # where the files are read
     assert "is larger than" in refusal(folder, BASE) and (folder / "demo.csv").stat().st_size > 1000
 
 
 def test_demonstration_with_more_samples_than_the_bound_is_refused(folder, monkeypatch):
-    monkeypatch.setattr(scenario_module, "MAX_SAMPLES", 20)
+    monkeypatch.setattr("cdmp.scenario._files.MAX_SAMPLES", 20)  # the bound the CSV is read against
     assert "has 30 samples, more than the 20" in refusal(folder, BASE)
 
 
