@@ -215,10 +215,10 @@ class _Level(NamedTuple):
         return self.todo & ~(self.screening.lower >= 0)
 
 
-def _run(dmp, t_end, steps_per_tau, previous):
-    """:class:`_Run` on ``[0, t_end]`` with ``steps_per_tau`` RK4 steps per ``tau``; ``previous``
-    is the run at twice the step, ``(y, yd)`` on its grid (item 1 of the module docstring)."""
-    t, y, yd, _ = dmp.rollout(t_end, steps_per_tau, acceleration=False)
+def _run(dmp, rolled, previous):
+    """:class:`_Run` of the roll-out ``rolled`` (``dmp.rollout``'s ``t, y, yd``); ``previous`` is
+    the run at twice the step, ``(y, yd)`` on its grid (item 1 of the module docstring)."""
+    t, y, yd = rolled[:3]
     y_prev, yd_prev = previous
     # the Euclidean norm over the dimensions, since err bounds distances (the drop of h between
     # samples, the tail ball): in d dimensions the largest coordinate can be sqrt(d) times smaller
@@ -265,7 +265,8 @@ def _levels(dmp, safe_set, run, stride):
         if not unproved.any() or not np.all(levels[-1].screening.h[unproved] > 0):
             break
         previous = levels[-1].run
-        run = _run(dmp, t_end, steps_per_tau << len(levels), (previous.y, previous.yd))
+        finer = dmp.rollout(t_end, steps_per_tau << len(levels), acceleration=False)
+        run = _run(dmp, finer, (previous.y, previous.yd))
         levels.append(_prove(dmp, safe_set, run, _finer(unproved), stride))
     return levels
 
@@ -311,8 +312,10 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     stride = first_stride(safe_set) if stride is None else stride
     for k in range(EXTENSIONS + 1):
         horizon = t_end + k * dmp.tau
+        # the fine roll-out first: the coarse one's basis is then every other row of its basis
+        fine = dmp.rollout(horizon, 2 * half, acceleration=False)
         tc, yc, ydc, yddc = dmp.rollout(horizon, half)
-        base = _run(dmp, horizon, 2 * half, (yc, ydc))
+        base = _run(dmp, fine, (yc, ydc))
         radius, tail = _tail(dmp, safe_set, base)
         if tail >= 0 or not np.isfinite(radius):
             break

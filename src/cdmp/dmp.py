@@ -497,11 +497,11 @@ class DMP:
         def make():
             if finer in _FEATURES:
                 # the same times, every other one, to the last bit (halving dt is exact): the
-                # certificate's coarse grid after its fine one
-                X = np.ascontiguousarray(_FEATURES.get(finer, None)[::2])
-            else:
-                th = np.arange(2 * n_steps + 1) * (dt / 2)
-                X = forcing_features(phase(th, self.alpha_s, self.tau), self.centers, self.widths)
+                # certificate's coarse grid after its fine one; a view, as new memory costs a
+                # new process more than reading it strided does
+                return _FEATURES.get(finer, None)[::2]
+            th = np.arange(2 * n_steps + 1) * (dt / 2)
+            X = forcing_features(phase(th, self.alpha_s, self.tau), self.centers, self.widths)
             X.flags.writeable = False
             return X
 
