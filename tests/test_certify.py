@@ -98,17 +98,23 @@ def test_t_end_below_3_tau_is_raised_to_3_tau(lifted_dmp):
 
 
 @pytest.mark.parametrize("tau", [0.3, 1.0, 1.7])
-def test_a_certificate_computes_the_basis_of_its_fine_grid_only(tau, monkeypatch):
-    """Its coarse roll-out's basis is every other row of the fine one's (halving dt is exact)."""
+def test_a_certificate_computes_the_basis_of_its_fine_grid_only_and_a_new_process_none(
+    tau, tmp_path, monkeypatch
+):
+    """Its coarse roll-out's basis is every other row of the fine one's (halving dt is exact), and
+    the fine one is kept on disk."""
     from cdmp import dmp as dmp_module
 
+    monkeypatch.setenv("CDMP_CACHE", str(tmp_path))
     dmp = DMP().fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], duration=tau, n=201, lift=0.3))
-    monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
     rows = []
     features = dmp_module.forcing_features
     monkeypatch.setattr(dmp_module, "forcing_features", lambda s, *a: rows.append(len(s)) or features(s, *a))
+    monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
     cert = certify(dmp, FAR_AWAY)
     assert cert.certified and rows == [2 * (cert.n_samples - 1) + 1]
+    monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
+    assert certify(dmp, FAR_AWAY).to_dict() == cert.to_dict() and len(rows) == 1
 
 # ------------------------------------------------------------------ between samples
 

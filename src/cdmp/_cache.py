@@ -10,7 +10,9 @@ structure, named by a hash of that structure and of the code that computes them 
 new version of cdmp never reads an old version's files. The exact method's CasADi functions of one
 constraint point and their derivatives, which depend only on the safe set's shapes and the bounds
 asked, are kept the same way (:func:`cached_functions`), serialized. A wrong or stale file could
-only mislead a solver, never a certificate, which integrates the motion and evaluates ``h`` itself.
+only mislead a solver, never a certificate, which integrates the motion and evaluates ``h`` itself:
+the one array it reads from here, the basis on its grid (:func:`mapped`), is used only when the
+sum of its words saved with it checks.
 """
 
 from __future__ import annotations
@@ -134,3 +136,36 @@ def cached_functions(key, make, code):
     if path is not None:
         _save(path, np.frombuffer("\0".join(f.serialize() for f in functions).encode(), dtype=np.uint8))
     return functions
+
+
+def _checksum(value):
+    """The sum of the 64-bit words of ``value`` (C-contiguous float64), modulo ``2^64``."""
+    return np.add.reduce(value.view(np.uint64), axis=None)
+
+
+def mapped(key, compute, code=("dmp.py",)):
+    """The 2-D float64 array ``compute()``, read-only and C-contiguous: mapped into memory from
+    the cache if a process saved it under ``key`` (bytes) with the modules ``code`` and this NumPy
+    and the sum of its words there checks, else computed and saved with that sum as a last row.
+
+    For what a certificate reads: mapping a file costs a new process a few pages, not the
+    computation and the first writes to new memory, and the sum makes a damaged file (or one
+    written by another NumPy, whose ``exp`` may round otherwise) one that is computed again,
+    never one that changes what is proved."""
+    path = _path(key + np.__version__.encode(), code)
+    if path is not None:
+        try:
+            stored = np.asarray(np.load(path, mmap_mode="r"))
+            if stored.ndim == 2:
+                value, check = stored[:-1], stored[-1].view(np.uint64)
+                if check[0] == _checksum(value) and not check[1:].any():
+                    return value
+        except (OSError, ValueError, EOFError, IndexError):
+            pass
+    value = np.ascontiguousarray(compute(), dtype=float)
+    if path is not None:
+        check = np.zeros((1, value.shape[1]), dtype=np.uint64)
+        check[0, 0] = _checksum(value)
+        _save(path, np.concatenate([value, check.view(float)]))
+    value.flags.writeable = False
+    return value

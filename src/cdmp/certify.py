@@ -313,8 +313,8 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     for k in range(EXTENSIONS + 1):
         horizon = t_end + k * dmp.tau
         # the fine roll-out first: the coarse one's basis is then every other row of its basis
-        fine = dmp.rollout(horizon, 2 * half, acceleration=False)
-        tc, yc, ydc, yddc = dmp.rollout(horizon, half)
+        fine = dmp.rollout(horizon, 2 * half, acceleration=False, shared=True)
+        tc, yc, ydc, yddc = dmp.rollout(horizon, half, shared=True)
         base = _run(dmp, fine, (yc, ydc))
         radius, tail = _tail(dmp, safe_set, base)
         if tail >= 0 or not np.isfinite(radius):

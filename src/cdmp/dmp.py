@@ -30,7 +30,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ._cache import RecentCache
+from ._cache import RecentCache, mapped
 from .errors import FieldError
 
 CHUNK_EXPONENT = 300.0
@@ -490,9 +490,19 @@ class DMP:
         dt = t_end / n_steps
         return dt, n_steps
 
-    def _features_half_steps(self, dt, n_steps):
-        basis = (self.alpha_s, self.tau, self.centers.tobytes(), self.widths.tobytes())
-        finer = basis + (dt / 2, 2 * n_steps)
+    def _features_half_steps(self, dt, n_steps, per_tau=None):
+        """The basis at ``t = 0, dt/2, ..., n_steps dt``, read-only, shape (2 n_steps + 1, n_basis),
+        kept. With ``per_tau``, the grid's steps per ``tau`` (``n_steps dt = n_steps tau /
+        per_tau``), at the times ``k tau / (2 per_tau)`` and kept on disk too: in units of ``tau``
+        it depends on the basis and the grid only, so every process and every ``tau`` shares it."""
+        basis = (self.alpha_s, self.centers.tobytes(), self.widths.tobytes())
+        if per_tau is None:
+            key, finer = basis + (self.tau, dt, n_steps), basis + (self.tau, dt / 2, 2 * n_steps)
+        else:
+            key, finer = basis + (per_tau, n_steps), basis + (2 * per_tau, 2 * n_steps)
+
+        def compute(th, tau):
+            return forcing_features(phase(th, self.alpha_s, tau), self.centers, self.widths)
 
         def make():
             if finer in _FEATURES:
@@ -500,14 +510,17 @@ class DMP:
                 # certificate's coarse grid after its fine one; a view, as new memory costs a
                 # new process more than reading it strided does
                 return _FEATURES.get(finer, None)[::2]
-            th = np.arange(2 * n_steps + 1) * (dt / 2)
-            X = forcing_features(phase(th, self.alpha_s, self.tau), self.centers, self.widths)
+            rows = np.arange(2 * n_steps + 1)
+            if per_tau is None:
+                X = compute(rows * (dt / 2), self.tau)
+            else:  # kept as forcing_features makes it, (n_basis, n) rows
+                X = mapped(repr(key).encode(), lambda: compute(rows / (2.0 * per_tau), 1.0).T).T
             X.flags.writeable = False
             return X
 
-        return _FEATURES.get(basis + (dt, n_steps), make)
+        return _FEATURES.get(key, make)
 
-    def rollout(self, t_end=None, samples_per_tau=1000, yd0=None, acceleration=True):
+    def rollout(self, t_end=None, samples_per_tau=1000, yd0=None, acceleration=True, shared=False):
         """Integrate the DMP from rest (or ``yd0``) at ``y0`` on ``[0, t_end]``.
 
         Parameters
@@ -520,6 +533,10 @@ class DMP:
             Initial velocity, default zero.
         acceleration : bool
             Also compute the acceleration (else ``ydd`` is ``None``).
+        shared : bool
+            ``t_end`` is a whole number of steps (``samples_per_tau`` an integer), and the basis
+            on the grid is read from the cache on disk (or computed and kept there), shared by
+            every process and every ``tau``; the same motion to rounding.
 
         Returns
         -------
@@ -529,8 +546,13 @@ class DMP:
         """
         t_end = 3.0 * self.tau if t_end is None else float(t_end)
         dt, n_steps = self._grid(t_end, samples_per_tau)
+        per_tau = None
+        if shared:
+            per_tau = int(samples_per_tau)
+            if per_tau != samples_per_tau or abs(t_end / self.tau * per_tau - n_steps) > 1e-9 * n_steps:
+                raise ValueError(f"t_end = {t_end!r} is not a whole number of steps of tau / {samples_per_tau}")
         # computed as (d, n): integrate() reads each dimension along time
-        F = (self.weights.T @ self._features_half_steps(dt, n_steps).T).T
+        F = (self.weights.T @ self._features_half_steps(dt, n_steps, per_tau).T).T
         z0 = np.zeros(self.n_dims) if yd0 is None else self.tau * np.asarray(yd0, dtype=float)
         x = integrate(self.alpha_z, self.beta_z, self.tau, dt, np.stack([self.y0 - self.goal, z0]), F)
         e, yd = x[:, 0], x[:, 1] / self.tau

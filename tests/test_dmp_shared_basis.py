@@ -1,0 +1,106 @@
+"""The certificate's basis kept on disk (cdmp._cache.mapped, DMP.rollout(shared=True)): read back
+exactly, read-only, shared by every tau, and never trusted when its file was altered, so that a
+damaged cache cannot change what a certificate proves."""
+
+import numpy as np
+import pytest
+from conftest import min_jerk_demo
+
+from cdmp import DMP, SafeSet, Sphere, certify
+from cdmp import dmp as dmp_module
+from cdmp._cache import mapped
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("CDMP_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
+    return tmp_path / "cache"
+
+
+def counting(value):
+    calls = []
+    return (lambda: calls.append(1) or value.copy()), calls
+
+
+def alter(path, row, column, value):
+    """Write ``value`` into the stored array at ``row, column``, the file still a valid .npy."""
+    stored = np.load(path)
+    stored[row, column] = value
+    np.save(path, stored)
+
+
+def test_a_mapped_array_is_computed_once_and_read_back_exactly_and_read_only(cache):
+    value = np.random.default_rng(0).normal(size=(6, 4))
+    compute, calls = counting(value)
+    first, again = mapped(b"key", compute), mapped(b"key", compute)
+    assert calls == [1] and np.array_equal(first, value) and np.array_equal(again, value)
+    assert not first.flags.writeable and not again.flags.writeable and again.flags.c_contiguous
+    assert [p.suffix for p in cache.iterdir()] == [".npy"]
+
+
+@pytest.mark.parametrize("row, column", [(0, 0), (3, 2), (-1, 0), (-1, 3)])
+def test_a_mapped_array_whose_file_was_altered_is_computed_again(cache, row, column):
+    value = np.random.default_rng(1).normal(size=(6, 4))
+    mapped(b"key", lambda: value)
+    (path,) = cache.iterdir()
+    alter(path, row, column, np.nextafter(np.load(path)[row, column], np.inf))  # one bit, anywhere
+    compute, calls = counting(value)
+    assert np.array_equal(mapped(b"key", compute), value) and calls == [1]
+
+
+def test_a_mapped_array_whose_file_is_not_an_array_is_computed_again(cache):
+    mapped(b"key", lambda: np.zeros((2, 2)))
+    (path,) = cache.iterdir()
+    path.write_bytes(b"not an array")
+    compute, calls = counting(np.ones((2, 2)))
+    assert np.array_equal(mapped(b"key", compute), np.ones((2, 2))) and calls == [1]
+
+
+def test_without_a_cache_a_mapped_array_is_computed_each_time(tmp_path, monkeypatch):
+    monkeypatch.setenv("CDMP_CACHE", "")
+    monkeypatch.chdir(tmp_path)
+    compute, calls = counting(np.zeros((2, 3)))
+    mapped(b"key", compute), mapped(b"key", compute)
+    assert calls == [1, 1] and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("samples_per_tau", [1000, 2000])
+def test_a_shared_rollout_is_the_ordinary_one_to_rounding_and_every_tau_shares_its_basis(
+    cache, dmp_3d, samples_per_tau
+):
+    for tau in (0.7, 1.0, 2.9):
+        dmp = dmp_3d.with_task(tau=tau)
+        ordinary = dmp.rollout(3 * tau, samples_per_tau)
+        shared = dmp.rollout(3 * tau, samples_per_tau, shared=True)
+        assert np.array_equal(ordinary[0], shared[0])
+        for a, b in zip(ordinary[1:], shared[1:]):
+            assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
+    assert len(list(cache.iterdir())) == 1
+
+
+def test_a_shared_rollout_reads_back_the_same_motion_to_the_bit(cache, dmp_3d):
+    first = dmp_3d.rollout(samples_per_tau=2000, shared=True)
+    dmp_module._FEATURES = dmp_module.RecentCache(8)  # as a new process: only the disk has it
+    again = dmp_3d.rollout(samples_per_tau=2000, shared=True)
+    for a, b in zip(first, again):
+        assert np.array_equal(a, b)
+
+
+def test_a_shared_rollout_needs_a_whole_number_of_steps_per_tau(cache, dmp_3d):
+    with pytest.raises(ValueError, match="whole number of steps"):
+        dmp_3d.rollout(3.0005 * dmp_3d.tau, 1000, shared=True)
+
+
+def test_a_certificate_is_not_changed_by_an_altered_basis_file(cache):
+    """A sphere just off the path: a basis damaged on disk (every weight's influence at one late
+    sample scaled) would move the motion, and the verdict with it."""
+    dmp = DMP().fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], duration=1.0, n=201, lift=0.3))
+    safe_set = SafeSet(avoid=[Sphere([0.5, 0.42], 0.1)])
+    want = certify(dmp, safe_set).to_dict()
+    (path,) = cache.iterdir()
+    stored = np.load(path)
+    stored[:-1, 2000:3000] *= 2.0  # stored as (n_basis, n) rows: f doubled for t in [tau/2, 3 tau/4]
+    np.save(path, stored)
+    dmp_module._FEATURES = dmp_module.RecentCache(8)
+    assert certify(dmp, safe_set).to_dict() == want
