@@ -98,22 +98,24 @@ def test_t_end_below_3_tau_is_raised_to_3_tau(lifted_dmp):
 
 
 @pytest.mark.parametrize("tau", [0.3, 1.0, 1.7])
-def test_a_certificate_computes_the_basis_of_its_fine_grid_only_and_a_new_process_none(
-    tau, tmp_path, monkeypatch
-):
-    """Its coarse roll-out's basis is every other row of the fine one's (halving dt is exact), and
-    the fine one is kept on disk."""
+def test_a_certificate_computes_one_basis_of_its_fine_grid_and_a_new_process_none(tau, tmp_path, monkeypatch):
+    """The coarse grid's basis is every other row of the fine one's (halving dt is exact), and the
+    sensitivities on both grids are kept on disk."""
     from cdmp import dmp as dmp_module
+
+    def new_process():
+        monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
+        monkeypatch.setattr(dmp_module, "_UNIT", dmp_module.RecentCache(8))
 
     monkeypatch.setenv("CDMP_CACHE", str(tmp_path))
     dmp = DMP().fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], duration=tau, n=201, lift=0.3))
     rows = []
     features = dmp_module.forcing_features
     monkeypatch.setattr(dmp_module, "forcing_features", lambda s, *a: rows.append(len(s)) or features(s, *a))
-    monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
+    new_process()
     cert = certify(dmp, FAR_AWAY)
     assert cert.certified and rows == [2 * (cert.n_samples - 1) + 1]
-    monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
+    new_process()
     assert certify(dmp, FAR_AWAY).to_dict() == cert.to_dict() and len(rows) == 1
 
 # ------------------------------------------------------------------ between samples
@@ -220,14 +222,19 @@ def test_a_tail_ball_not_proved_safe_at_t_end_is_tried_again_from_a_later_time()
 
 
 @pytest.mark.parametrize(
-    "alpha_z, beta_z, tau", [(25.0, 6.25, 1.0), (25.0, 6.25, 0.3), (10.0, 1.0, 2.0), (50.0, 30.0, 1.5)]
+    "alpha_z, beta_z, tau",
+    [(25.0, 6.25, 1.0), (25.0, 6.25, 0.3), (10.0, 1.0, 2.0), (50.0, 30.0, 1.5), (1e-3, 0.1, 1.0), (0.5, 1e-3, 3.0)],
 )
 def test_lyapunov_matrix_solves_its_equation_and_is_positive_definite(alpha_z, beta_z, tau):
     P, lam_min, lam_max, norm_A = _lyapunov(alpha_z, beta_z, tau)
     A = _system_matrix(alpha_z, beta_z, tau)
     assert np.allclose(A.T @ P + P @ A, -np.eye(2), atol=1e-12 * np.abs(P).max())
-    assert np.allclose(P, P.T) and 0 < lam_min <= lam_max
-    assert np.isclose(norm_A, np.linalg.svd(A, compute_uv=False)[0])
+    assert np.array_equal(P, P.T) and 0 < lam_min <= lam_max
+    np.testing.assert_allclose(np.linalg.eigvalsh(P)[-1], lam_max, rtol=1e-14)
+    # the smaller one from the determinant: LAPACK's is only accurate to eps * lam_max
+    assert abs(np.linalg.eigvalsh(P)[0] - lam_min) <= 1e-14 * lam_max
+    np.testing.assert_allclose(lam_min * lam_max, np.linalg.det(P), rtol=1e-10)
+    np.testing.assert_allclose(norm_A, np.linalg.svd(A, compute_uv=False)[0], rtol=1e-14)
 
 
 def _sphere_beyond_goal(dmp, clearance, radius=0.05):

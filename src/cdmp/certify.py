@@ -51,13 +51,14 @@ The certificate never looks at a solver's internals: it re-integrates the DMP OD
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
 
-from .dmp import _system_matrix, phase
+from .dmp import phase
 from .screen import Screening, first_stride, screen
 
 EXTENSIONS = 2
@@ -148,14 +149,21 @@ class Certificate:
 @lru_cache(maxsize=64)
 def _lyapunov(alpha_z, beta_z, tau):
     """``P`` of the module docstring (item 4), its extreme eigenvalues and ``||A_s||_2``, per DMP
-    gains. ``A^T P + P A = -I`` is solved as the 4 x 4 linear system of its entries (row-major
-    ``vec(A^T P + P A) = (A^T kron I + I kron A^T) vec(P)``)."""
-    A = _system_matrix(alpha_z, beta_z, tau)
-    eye = np.eye(2)
-    P = np.linalg.solve(np.kron(A.T, eye) + np.kron(eye, A.T), -eye.ravel()).reshape(2, 2)
-    P = 0.5 * (P + P.T)
-    lam = np.linalg.eigvalsh(P)
-    return P, lam[0], lam[-1], np.linalg.norm(A, 2)
+    gains, in closed form (LAPACK's first calls cost a new process more than the formulas).
+
+    With ``A_s = [[0, 1], [-k, -c]] / tau`` (``k = alpha_z beta_z``, ``c = alpha_z``), the entries
+    of ``A^T P + P A = -I`` give ``P = tau [[c / 2k + (1 + k) / 2c, 1 / 2k], [1 / 2k, (1 + k) /
+    2ck]]``, whose determinant ``tau^2 (c^2 + (1 + k)^2) / (4 c^2 k)`` gives the smaller eigenvalue
+    without cancellation; ``||A_s||^2`` is the larger eigenvalue of ``A_s^T A_s`` (trace ``(1 + k^2
+    + c^2) / tau^2``, determinant ``k^2 / tau^4``)."""
+    k, c = alpha_z * beta_z, alpha_z
+    p, q, r = c / (2 * k) + (1 + k) / (2 * c), 1 / (2 * k), (1 + k) / (2 * c * k)
+    lam_max = (p + r) / 2 + math.hypot((p - r) / 2, q)
+    lam_min = (c * c + (1 + k) ** 2) / (4 * c * c * k) / lam_max
+    # trace^2 - 4 det = ((k - 1)^2 + c^2) ((k + 1)^2 + c^2), a product of sums
+    trace = 1 + k * k + c * c
+    norm = math.sqrt((trace + math.sqrt(((k - 1) ** 2 + c * c) * ((k + 1) ** 2 + c * c))) / 2)
+    return tau * np.array([[p, q], [q, r]]), tau * lam_min, tau * lam_max, norm / tau
 
 
 def state_bound(dmp, x, t):

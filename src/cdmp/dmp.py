@@ -270,6 +270,8 @@ def _acceleration(dmp, e, yd, f):
 
 _FEATURES = RecentCache(8)
 """Basis values on a roll-out grid depend only on the basis, ``tau`` and the grid: computed once."""
+_UNIT = RecentCache(8)
+"""Sensitivities in units of ``tau`` on the grids of shared roll-outs (:meth:`DMP._unit_responses`)."""
 
 
 @dataclass(frozen=True)
@@ -490,35 +492,38 @@ class DMP:
         dt = t_end / n_steps
         return dt, n_steps
 
-    def _features_half_steps(self, dt, n_steps, per_tau=None):
-        """The basis at ``t = 0, dt/2, ..., n_steps dt``, read-only, shape (2 n_steps + 1, n_basis),
-        kept. With ``per_tau``, the grid's steps per ``tau`` (``n_steps dt = n_steps tau /
-        per_tau``), at the times ``k tau / (2 per_tau)`` and kept on disk too: in units of ``tau``
-        it depends on the basis and the grid only, so every process and every ``tau`` shares it."""
-        basis = (self.alpha_s, self.centers.tobytes(), self.widths.tobytes())
-        if per_tau is None:
-            key, finer = basis + (self.tau, dt, n_steps), basis + (self.tau, dt / 2, 2 * n_steps)
-        else:
-            key, finer = basis + (per_tau, n_steps), basis + (2 * per_tau, 2 * n_steps)
-
-        def compute(th, tau):
-            return forcing_features(phase(th, self.alpha_s, tau), self.centers, self.widths)
+    def _features_half_steps(self, dt, n_steps):
+        basis = (self.alpha_s, self.tau, self.centers.tobytes(), self.widths.tobytes())
+        finer = basis + (dt / 2, 2 * n_steps)
 
         def make():
             if finer in _FEATURES:
                 # the same times, every other one, to the last bit (halving dt is exact): the
-                # certificate's coarse grid after its fine one; a view, as new memory costs a
+                # coarse grid of a certificate after its fine one; a view, as new memory costs a
                 # new process more than reading it strided does
                 return _FEATURES.get(finer, None)[::2]
-            rows = np.arange(2 * n_steps + 1)
-            if per_tau is None:
-                X = compute(rows * (dt / 2), self.tau)
-            else:  # kept as forcing_features makes it, (n_basis, n) rows
-                X = mapped(repr(key).encode(), lambda: compute(rows / (2.0 * per_tau), 1.0).T).T
+            th = np.arange(2 * n_steps + 1) * (dt / 2)
+            X = forcing_features(phase(th, self.alpha_s, self.tau), self.centers, self.widths)
             X.flags.writeable = False
             return X
 
-        return _FEATURES.get(key, make)
+        return _FEATURES.get(basis + (dt, n_steps), make)
+
+    def _unit_responses(self, per_tau, n_steps):
+        """:meth:`responses` for ``tau = 1`` on ``n_steps`` steps of ``1 / per_tau``, kept in memory
+        and on disk (:func:`cdmp._cache.mapped`): in ``u = t / tau`` the DMP's equations hold no
+        ``tau``, and RK4 with ``per_tau`` steps per ``tau`` commutes with the rescaling, so every
+        process and every ``tau`` shares them."""
+        key = (self.alpha_z, self.beta_z, self.alpha_s, self.centers.tobytes(), self.widths.tobytes())
+        key += (per_tau, n_steps)
+
+        def make():
+            unit = self.with_task(tau=1.0)
+            return Responses.from_stacked(
+                mapped(repr(key).encode(), lambda: unit.responses(n_steps / per_tau, per_tau).stacked())
+            )
+
+        return _UNIT.get(key, make)
 
     def rollout(self, t_end=None, samples_per_tau=1000, yd0=None, acceleration=True, shared=False):
         """Integrate the DMP from rest (or ``yd0``) at ``y0`` on ``[0, t_end]``.
@@ -534,9 +539,10 @@ class DMP:
         acceleration : bool
             Also compute the acceleration (else ``ydd`` is ``None``).
         shared : bool
-            ``t_end`` is a whole number of steps (``samples_per_tau`` an integer), and the basis
-            on the grid is read from the cache on disk (or computed and kept there), shared by
-            every process and every ``tau``; the same motion to rounding.
+            ``t_end`` is a whole number of steps and the motion is the superposition of the
+            sensitivities on the grid (RK4 is linear in the start and the weights), kept on disk
+            in units of ``tau`` and shared by every process and every ``tau``
+            (:meth:`_unit_responses`); the same motion to rounding, without a recurrence.
 
         Returns
         -------
@@ -546,18 +552,33 @@ class DMP:
         """
         t_end = 3.0 * self.tau if t_end is None else float(t_end)
         dt, n_steps = self._grid(t_end, samples_per_tau)
-        per_tau = None
+        t = np.arange(n_steps + 1) * dt
+        z0 = np.zeros(self.n_dims) if yd0 is None else self.tau * np.asarray(yd0, dtype=float)
         if shared:
             per_tau = int(samples_per_tau)
             if per_tau != samples_per_tau or abs(t_end / self.tau * per_tau - n_steps) > 1e-9 * n_steps:
                 raise ValueError(f"t_end = {t_end!r} is not a whole number of steps of tau / {samples_per_tau}")
+            R = self._unit_responses(per_tau, n_steps)
+            x0 = np.stack([self.y0 - self.goal, z0], axis=1)  # (d, 2)
+
+            def superposed(P, Phi, scale):
+                # computed as (d, n) and returned as an (n, d) view, so the sums run along time
+                out = self.weights.T @ Phi.T
+                out += x0 @ P.T
+                out /= scale
+                return out.T
+
+            y = superposed(R.P, R.Phi, 1.0)
+            y += self.goal
+            yd = superposed(R.dP, R.dPhi, self.tau)
+            ydd = superposed(R.ddP, R.ddPhi, self.tau**2) if acceleration else None
+            return t, y, yd, ydd
         # computed as (d, n): integrate() reads each dimension along time
-        F = (self.weights.T @ self._features_half_steps(dt, n_steps, per_tau).T).T
-        z0 = np.zeros(self.n_dims) if yd0 is None else self.tau * np.asarray(yd0, dtype=float)
+        F = (self.weights.T @ self._features_half_steps(dt, n_steps).T).T
         x = integrate(self.alpha_z, self.beta_z, self.tau, dt, np.stack([self.y0 - self.goal, z0]), F)
         e, yd = x[:, 0], x[:, 1] / self.tau
         ydd = _acceleration(self, e, yd, F[::2]) if acceleration else None
-        return np.arange(n_steps + 1) * dt, e + self.goal, yd, ydd
+        return t, e + self.goal, yd, ydd
 
     def forcing(self, t):
         """Forcing term ``f(s(t))`` at times ``t`` (n,); shape (n, d)."""

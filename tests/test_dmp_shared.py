@@ -1,6 +1,7 @@
-"""The certificate's basis kept on disk (cdmp._cache.mapped, DMP.rollout(shared=True)): read back
-exactly, read-only, shared by every tau, and never trusted when its file was altered, so that a
-damaged cache cannot change what a certificate proves."""
+"""Shared roll-outs (DMP.rollout(shared=True)), the certificate's: the superposition of
+sensitivities kept on disk in units of tau (cdmp._cache.mapped), read back exactly, read-only,
+shared by every tau, the motion of the RK4 recurrence to rounding, and never trusted when their
+file was altered, so that a damaged cache cannot change what a certificate proves."""
 
 import numpy as np
 import pytest
@@ -14,8 +15,14 @@ from cdmp._cache import mapped
 @pytest.fixture
 def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("CDMP_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
+    new_process(monkeypatch)
     return tmp_path / "cache"
+
+
+def new_process(monkeypatch):
+    """What a new process keeps in memory: nothing."""
+    monkeypatch.setattr(dmp_module, "_FEATURES", dmp_module.RecentCache(8))
+    monkeypatch.setattr(dmp_module, "_UNIT", dmp_module.RecentCache(8))
 
 
 def counting(value):
@@ -66,7 +73,7 @@ def test_without_a_cache_a_mapped_array_is_computed_each_time(tmp_path, monkeypa
 
 
 @pytest.mark.parametrize("samples_per_tau", [1000, 2000])
-def test_a_shared_rollout_is_the_ordinary_one_to_rounding_and_every_tau_shares_its_basis(
+def test_a_shared_rollout_is_the_recurrence_s_motion_to_rounding_and_every_tau_shares_its_entry(
     cache, dmp_3d, samples_per_tau
 ):
     for tau in (0.7, 1.0, 2.9):
@@ -79,9 +86,18 @@ def test_a_shared_rollout_is_the_ordinary_one_to_rounding_and_every_tau_shares_i
     assert len(list(cache.iterdir())) == 1
 
 
-def test_a_shared_rollout_reads_back_the_same_motion_to_the_bit(cache, dmp_3d):
+def test_a_shared_rollout_from_a_moving_start_is_the_recurrence_s_motion_to_rounding(cache, dmp_3d):
+    yd0 = np.array([0.3, -0.2, 0.1])
+    ordinary = dmp_3d.rollout(4 * dmp_3d.tau, 500, yd0=yd0, acceleration=False)
+    shared = dmp_3d.rollout(4 * dmp_3d.tau, 500, yd0=yd0, acceleration=False, shared=True)
+    assert shared[3] is None
+    for a, b in zip(ordinary[1:3], shared[1:3]):
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
+
+
+def test_a_shared_rollout_reads_back_the_same_motion_to_the_bit(cache, dmp_3d, monkeypatch):
     first = dmp_3d.rollout(samples_per_tau=2000, shared=True)
-    dmp_module._FEATURES = dmp_module.RecentCache(8)  # as a new process: only the disk has it
+    new_process(monkeypatch)
     again = dmp_3d.rollout(samples_per_tau=2000, shared=True)
     for a, b in zip(first, again):
         assert np.array_equal(a, b)
@@ -92,15 +108,16 @@ def test_a_shared_rollout_needs_a_whole_number_of_steps_per_tau(cache, dmp_3d):
         dmp_3d.rollout(3.0005 * dmp_3d.tau, 1000, shared=True)
 
 
-def test_a_certificate_is_not_changed_by_an_altered_basis_file(cache):
-    """A sphere just off the path: a basis damaged on disk (every weight's influence at one late
-    sample scaled) would move the motion, and the verdict with it."""
+def test_a_certificate_is_not_changed_by_an_altered_sensitivities_file(cache, monkeypatch):
+    """A sphere just off the path: sensitivities damaged on disk (every weight's influence on the
+    position over a stretch doubled) would move the motion, and the verdict with it."""
     dmp = DMP().fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0], duration=1.0, n=201, lift=0.3))
     safe_set = SafeSet(avoid=[Sphere([0.5, 0.42], 0.1)])
     want = certify(dmp, safe_set).to_dict()
-    (path,) = cache.iterdir()
-    stored = np.load(path)
-    stored[:-1, 2000:3000] *= 2.0  # stored as (n_basis, n) rows: f doubled for t in [tau/2, 3 tau/4]
-    np.save(path, stored)
-    dmp_module._FEATURES = dmp_module.RecentCache(8)
+    for path in cache.iterdir():  # both grids'
+        stored = np.load(path)
+        n_basis = (len(stored) - 1 - 7) // 3
+        stored[7 : 7 + n_basis, 1000:1500] *= 2.0  # stored as Responses.stacked(): Phi's rows
+        np.save(path, stored)
+    new_process(monkeypatch)
     assert certify(dmp, safe_set).to_dict() == want
