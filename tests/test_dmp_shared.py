@@ -116,8 +116,7 @@ def test_a_certificate_is_not_changed_by_an_altered_sensitivities_file(cache, mo
     want = certify(dmp, safe_set).to_dict()
     for path in cache.iterdir():  # both grids'
         stored = np.load(path)
-        n_basis = (len(stored) - 1 - 7) // 3
-        stored[7 : 7 + n_basis, 1000:1500] *= 2.0  # stored as Responses.stacked(): Phi's rows
+        stored[2 : 2 + dmp.n_basis, 1000:1500] *= 2.0  # the position's responses to the weights
         np.save(path, stored)
     new_process(monkeypatch)
     assert certify(dmp, safe_set).to_dict() == want

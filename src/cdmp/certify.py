@@ -6,7 +6,9 @@ The certificate never looks at a solver's internals: it re-integrates the DMP OD
 1. **Samples.** RK4 on a uniform grid of step ``dt`` (default ``tau / 2000``) on ``[0, t_end]``;
    the integration error is bounded by the difference to a run with step ``2 dt`` (RK4's error
    at ``dt`` is about 1/15 of that difference, so this over-estimates it): ``|y(t_i) - y_i| <=
-   err`` and ``|dy/dt(t_i) - v_i| <= err / tau``.
+   err`` and ``|dy/dt(t_i) - v_i| <= err / tau``. Both runs are the superposition of RK4's
+   responses to the start and to each weight (RK4 is linear in them, so this is the same run to
+   rounding), kept on disk and checked there (:meth:`DMP.rollout` with ``shared``).
 2. **Between samples.** ``h`` is ``L``-Lipschitz in ``x`` (``safe_set.lipschitz``: 1 for a
    Cartesian safe set, the arm's bound for a joint-space one) and ``L_t``-Lipschitz in ``t``
    (``L_t`` is the fastest shape speed). Every ``t`` is within ``dt/2`` of a sample ``t_i``, and

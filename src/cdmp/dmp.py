@@ -509,21 +509,24 @@ class DMP:
 
         return _FEATURES.get(basis + (dt, n_steps), make)
 
-    def _unit_responses(self, per_tau, n_steps):
-        """:meth:`responses` for ``tau = 1`` on ``n_steps`` steps of ``1 / per_tau``, kept in memory
-        and on disk (:func:`cdmp._cache.mapped`): in ``u = t / tau`` the DMP's equations hold no
-        ``tau``, and RK4 with ``per_tau`` steps per ``tau`` commutes with the rescaling, so every
-        process and every ``tau`` shares them."""
+    def _unit_responses(self, per_tau, n_steps, orders):
+        """RK4's responses of ``(y - g, dy/du, d2y/du2)[:orders]`` to ``(y0 - g, dy/du(0), w)`` in
+        the time ``u = t / tau``, on ``n_steps`` steps of ``1 / per_tau`` (:meth:`responses` for
+        ``tau = 1``); shape (orders, 2 + n_basis, n_steps + 1), read-only. In ``u`` the DMP's
+        equations hold no ``tau``, and RK4 with ``per_tau`` steps per ``tau`` commutes with the
+        rescaling, so every process and every ``tau`` shares them: kept in memory and on disk
+        (:func:`cdmp._cache.mapped`)."""
         key = (self.alpha_z, self.beta_z, self.alpha_s, self.centers.tobytes(), self.widths.tobytes())
-        key += (per_tau, n_steps)
+        key += (per_tau, n_steps, orders)
 
-        def make():
-            unit = self.with_task(tau=1.0)
-            return Responses.from_stacked(
-                mapped(repr(key).encode(), lambda: unit.responses(n_steps / per_tau, per_tau).stacked())
-            )
+        def compute():
+            R = self.with_task(tau=1.0).responses(n_steps / per_tau, per_tau)
+            pairs = ((R.P, R.Phi), (R.dP, R.dPhi), (R.ddP, R.ddPhi))[:orders]
+            return np.concatenate([np.concatenate([P.T, Phi.T]) for P, Phi in pairs])
 
-        return _UNIT.get(key, make)
+        return _UNIT.get(
+            key, lambda: mapped(repr(key).encode(), compute).reshape(orders, 2 + self.n_basis, n_steps + 1)
+        )
 
     def rollout(self, t_end=None, samples_per_tau=1000, yd0=None, acceleration=True, shared=False):
         """Integrate the DMP from rest (or ``yd0``) at ``y0`` on ``[0, t_end]``.
@@ -558,20 +561,13 @@ class DMP:
             per_tau = int(samples_per_tau)
             if per_tau != samples_per_tau or abs(t_end / self.tau * per_tau - n_steps) > 1e-9 * n_steps:
                 raise ValueError(f"t_end = {t_end!r} is not a whole number of steps of tau / {samples_per_tau}")
-            R = self._unit_responses(per_tau, n_steps)
-            x0 = np.stack([self.y0 - self.goal, z0], axis=1)  # (d, 2)
-
-            def superposed(P, Phi, scale):
-                # computed as (d, n) and returned as an (n, d) view, so the sums run along time
-                out = self.weights.T @ Phi.T
-                out += x0 @ P.T
-                out /= scale
-                return out.T
-
-            y = superposed(R.P, R.Phi, 1.0)
-            y += self.goal
-            yd = superposed(R.dP, R.dPhi, self.tau)
-            ydd = superposed(R.ddP, R.ddPhi, self.tau**2) if acceleration else None
+            # every order is linear in (y0 - g, z0, w): one product each, scaled from u to t
+            S = self._unit_responses(per_tau, n_steps, 3 if acceleration else 2)
+            A = np.concatenate([self.y0[:, None] - self.goal[:, None], z0[:, None], self.weights.T], axis=1)
+            out = np.matmul(A * (self.tau ** -np.arange(len(S)))[:, None, None], S)  # (orders, d, n)
+            out[0] += self.goal[:, None]
+            # returned as (n, d) views, so the sums ran along time
+            y, yd, ydd = out[0].T, out[1].T, (out[2].T if acceleration else None)
             return t, y, yd, ydd
         # computed as (d, n): integrate() reads each dimension along time
         F = (self.weights.T @ self._features_half_steps(dt, n_steps).T).T
