@@ -40,7 +40,7 @@ def alter(path, row, column, value):
 def test_a_mapped_array_is_computed_once_and_read_back_exactly_and_read_only(cache):
     value = np.random.default_rng(0).normal(size=(6, 4))
     compute, calls = counting(value)
-    first, again = mapped(b"key", compute), mapped(b"key", compute)
+    first, again = mapped(b"key", compute, (6, 4)), mapped(b"key", compute, (6, 4))
     assert calls == [1] and np.array_equal(first, value) and np.array_equal(again, value)
     assert not first.flags.writeable and not again.flags.writeable and again.flags.c_contiguous
     assert [p.suffix for p in cache.iterdir()] == [".npy"]
@@ -49,26 +49,32 @@ def test_a_mapped_array_is_computed_once_and_read_back_exactly_and_read_only(cac
 @pytest.mark.parametrize("row, column", [(0, 0), (3, 2), (-1, 0), (-1, 3)])
 def test_a_mapped_array_whose_file_was_altered_is_computed_again(cache, row, column):
     value = np.random.default_rng(1).normal(size=(6, 4))
-    mapped(b"key", lambda: value)
+    mapped(b"key", lambda: value, (6, 4))
     (path,) = cache.iterdir()
     alter(path, row, column, np.nextafter(np.load(path)[row, column], np.inf))  # one bit, anywhere
     compute, calls = counting(value)
-    assert np.array_equal(mapped(b"key", compute), value) and calls == [1]
+    assert np.array_equal(mapped(b"key", compute, (6, 4)), value) and calls == [1]
+
+
+def test_a_mapped_array_of_another_shape_is_computed_again(cache):
+    mapped(b"key", lambda: np.zeros((4, 6)), (4, 6))
+    compute, calls = counting(np.ones((6, 4)))
+    assert np.array_equal(mapped(b"key", compute, (6, 4)), np.ones((6, 4))) and calls == [1]
 
 
 def test_a_mapped_array_whose_file_is_not_an_array_is_computed_again(cache):
-    mapped(b"key", lambda: np.zeros((2, 2)))
+    mapped(b"key", lambda: np.zeros((2, 2)), (2, 2))
     (path,) = cache.iterdir()
     path.write_bytes(b"not an array")
     compute, calls = counting(np.ones((2, 2)))
-    assert np.array_equal(mapped(b"key", compute), np.ones((2, 2))) and calls == [1]
+    assert np.array_equal(mapped(b"key", compute, (2, 2)), np.ones((2, 2))) and calls == [1]
 
 
 def test_without_a_cache_a_mapped_array_is_computed_each_time(tmp_path, monkeypatch):
     monkeypatch.setenv("CDMP_CACHE", "")
     monkeypatch.chdir(tmp_path)
     compute, calls = counting(np.zeros((2, 3)))
-    mapped(b"key", compute), mapped(b"key", compute)
+    mapped(b"key", compute, (2, 3)), mapped(b"key", compute, (2, 3))
     assert calls == [1, 1] and list(tmp_path.iterdir()) == []
 
 

@@ -143,10 +143,11 @@ def _checksum(value):
     return np.add.reduce(value.view(np.uint64), axis=None)
 
 
-def mapped(key, compute, code=("dmp.py",)):
-    """The 2-D float64 array ``compute()``, read-only and C-contiguous: mapped into memory from
-    the cache if a process saved it under ``key`` (bytes) with the modules ``code`` and this NumPy
-    and the sum of its words there checks, else computed and saved with that sum as a last row.
+def mapped(key, compute, shape, code=("dmp.py",)):
+    """The float64 array ``compute()`` of ``shape`` (rows, columns), read-only and C-contiguous:
+    mapped into memory from the cache if a process saved it under ``key`` (bytes) with the modules
+    ``code`` and this NumPy, and the file holds that shape and the sum of its words, else computed
+    and saved with that sum as a last row.
 
     For what a certificate reads: mapping a file costs a new process a few pages, not the
     computation and the first writes to new memory, and the sum makes a damaged file (or one
@@ -156,11 +157,11 @@ def mapped(key, compute, code=("dmp.py",)):
     if path is not None:
         try:
             stored = np.asarray(np.load(path, mmap_mode="r"))
-            if stored.ndim == 2:
+            if stored.shape == (shape[0] + 1, shape[1]) and stored.dtype == float:
                 value, check = stored[:-1], stored[-1].view(np.uint64)
                 if check[0] == _checksum(value) and not check[1:].any():
                     return value
-        except (OSError, ValueError, EOFError, IndexError):
+        except (OSError, ValueError, EOFError):
             pass
     value = np.ascontiguousarray(compute(), dtype=float)
     if path is not None:

@@ -524,9 +524,8 @@ class DMP:
             pairs = ((R.P, R.Phi), (R.dP, R.dPhi), (R.ddP, R.ddPhi))[:orders]
             return np.concatenate([np.concatenate([P.T, Phi.T]) for P, Phi in pairs])
 
-        return _UNIT.get(
-            key, lambda: mapped(repr(key).encode(), compute).reshape(orders, 2 + self.n_basis, n_steps + 1)
-        )
+        rows, n = orders * (2 + self.n_basis), n_steps + 1
+        return _UNIT.get(key, lambda: mapped(repr(key).encode(), compute, (rows, n)).reshape(orders, -1, n))
 
     def rollout(self, t_end=None, samples_per_tau=1000, yd0=None, acceleration=True, shared=False):
         """Integrate the DMP from rest (or ``yd0``) at ``y0`` on ``[0, t_end]``.
