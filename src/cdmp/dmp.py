@@ -213,9 +213,14 @@ def integrate(alpha_z, beta_z, tau, dt, x0, forcing_half_steps):
         # v[i, :, k] = sum_j taps[i, j] f_{2k+j} (k >= 0), from the (column, time) forcing
         v[..., 1] = M @ x0 + Nt @ F[:3] + a[1] * x0
     if n_steps >= 2:
+        # summed into v tap by tap: a stack of the five windows costs five times the forcing in
+        # new memory, and a new process pays for every page of it
         Ft, last = F.T, 2 * n_steps - 3
-        windows = np.stack([Ft[:, j : last + j : 2] for j in range(5)])  # (5, m, n_steps - 1)
-        v[..., 2:] = (taps @ windows.reshape(5, -1)).reshape(2, x0.shape[1], n_steps - 1)
+        term = np.empty((x0.shape[1], n_steps - 1))
+        for i in range(2):
+            out = np.multiply(Ft[:, 0:last:2], taps[i, 0], out=v[i, :, 2:])
+            for j in range(1, 5):
+                out += np.multiply(Ft[:, j : last + j : 2], taps[i, j], out=term)
     return _second_order(a, v).transpose(2, 0, 1)
 
 
@@ -520,9 +525,8 @@ class DMP:
         key += (per_tau, n_steps, orders)
 
         def compute():
-            R = self.with_task(tau=1.0).responses(n_steps / per_tau, per_tau)
-            pairs = ((R.P, R.Phi), (R.dP, R.dPhi), (R.ddP, R.ddPhi))[:orders]
-            return np.concatenate([np.concatenate([P.T, Phi.T]) for P, Phi in pairs])
+            states = self.with_task(tau=1.0)._states(n_steps / per_tau, per_tau, orders > 2)[1:]
+            return np.concatenate([x.T for x in states[:orders]])
 
         rows, n = orders * (2 + self.n_basis), n_steps + 1
         return _UNIT.get(key, lambda: mapped(repr(key).encode(), compute, (rows, n)).reshape(orders, -1, n))
@@ -608,6 +612,15 @@ class DMP:
         -------
         Responses
         """
+        t, e, vel, acc = self._states(t_end, samples_per_tau)
+        return Responses(
+            t=t, P=e[:, :2], dP=vel[:, :2], ddP=acc[:, :2], Phi=e[:, 2:], dPhi=vel[:, 2:], ddPhi=acc[:, 2:]
+        )
+
+    def _states(self, t_end=None, samples_per_tau=1000, acceleration=True):
+        """The columns of :meth:`responses`, ``(y0 - g, z0, w)``: times (n,), and the responses of
+        ``y - g``, ``dy/dt`` and (or ``None``) ``d2y/dt2``, each of shape (n, 2 + n_basis) as a
+        view of (2 + n_basis, n) memory."""
         t_end = 3.0 * self.tau if t_end is None else float(t_end)
         dt, n_steps = self._grid(t_end, samples_per_tau)
         X = self._features_half_steps(dt, n_steps)
@@ -621,11 +634,8 @@ class DMP:
         x = integrate(self.alpha_z, self.beta_z, self.tau, dt, x0, F)
         e, z = x[:, 0], x[:, 1]
         vel = z / self.tau
-        acc = _acceleration(self, e, vel, F[::2])
-        t = np.arange(n_steps + 1) * dt
-        return Responses(
-            t=t, P=e[:, :2], dP=vel[:, :2], ddP=acc[:, :2], Phi=e[:, 2:], dPhi=vel[:, 2:], ddPhi=acc[:, 2:]
-        )
+        acc = _acceleration(self, e, vel, F[::2]) if acceleration else None
+        return np.arange(n_steps + 1) * dt, e, vel, acc
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self):
