@@ -109,6 +109,15 @@ def test_a_shared_rollout_reads_back_the_same_motion_to_the_bit(cache, dmp_3d, m
         assert np.array_equal(a, b)
 
 
+def test_without_a_cache_a_shared_rollout_is_the_recurrence_s_to_the_bit(tmp_path, dmp_3d, monkeypatch):
+    monkeypatch.setenv("CDMP_CACHE", "")
+    monkeypatch.chdir(tmp_path)
+    new_process(monkeypatch)
+    for a, b in zip(dmp_3d.rollout(samples_per_tau=2000), dmp_3d.rollout(samples_per_tau=2000, shared=True)):
+        assert np.array_equal(a, b)
+    assert len(dmp_module._UNIT) == 0 and list(tmp_path.iterdir()) == []
+
+
 def test_a_shared_rollout_needs_a_whole_number_of_steps_per_tau(cache, dmp_3d):
     with pytest.raises(ValueError, match="whole number of steps"):
         dmp_3d.rollout(3.0005 * dmp_3d.tau, 1000, shared=True)

@@ -30,7 +30,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ._cache import RecentCache, mapped
+from ._cache import RecentCache, folder, mapped
 from .errors import FieldError
 
 CHUNK_EXPONENT = 300.0
@@ -548,7 +548,8 @@ class DMP:
             ``t_end`` is a whole number of steps and the motion is the superposition of the
             sensitivities on the grid (RK4 is linear in the start and the weights), kept on disk
             in units of ``tau`` and shared by every process and every ``tau``
-            (:meth:`_unit_responses`); the same motion to rounding, without a recurrence.
+            (:meth:`_unit_responses`); the same motion to rounding, without a recurrence. With
+            the cache on disk off, the recurrence.
 
         Returns
         -------
@@ -564,6 +565,9 @@ class DMP:
             per_tau = int(samples_per_tau)
             if per_tau != samples_per_tau or abs(t_end / self.tau * per_tau - n_steps) > 1e-9 * n_steps:
                 raise ValueError(f"t_end = {t_end!r} is not a whole number of steps of tau / {samples_per_tau}")
+        # without a cache on disk every process would integrate the 2 + n_basis sensitivities,
+        # which costs more than the roll-outs they replace
+        if shared and folder() is not None:
             # every order is linear in (y0 - g, z0, w): one product each, scaled from u to t
             S = self._unit_responses(per_tau, n_steps, 3 if acceleration else 2)
             A = np.concatenate([self.y0[:, None] - self.goal[:, None], z0[:, None], self.weights.T], axis=1)
