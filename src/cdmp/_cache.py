@@ -11,8 +11,8 @@ new version of cdmp never reads an old version's files. The exact method's CasAD
 constraint point and their derivatives, which depend only on the safe set's shapes and the bounds
 asked, are kept the same way (:func:`cached_functions`), serialized. A wrong or stale file could
 only mislead a solver, never a certificate, which integrates the motion and evaluates ``h`` itself:
-the one array it reads from here, the basis on its grid (:func:`mapped`), is used only when the
-sum of its words saved with it checks.
+the one array it reads from here, RK4's responses on its two grids (:func:`mapped`), is used only
+when the sum of its words saved with it checks.
 """
 
 from __future__ import annotations

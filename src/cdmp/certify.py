@@ -8,7 +8,8 @@ The certificate never looks at a solver's internals: it re-integrates the DMP OD
    at ``dt`` is about 1/15 of that difference, so this over-estimates it): ``|y(t_i) - y_i| <=
    err`` and ``|dy/dt(t_i) - v_i| <= err / tau``. Both runs are the superposition of RK4's
    responses to the start and to each weight (RK4 is linear in them, so this is the same run to
-   rounding), kept on disk and checked there (:meth:`DMP.rollout` with ``shared``).
+   rounding), kept on disk and checked there (:meth:`DMP.rollout` with ``shared``; with the
+   cache off, the recurrence itself).
 2. **Between samples.** ``h`` is ``L``-Lipschitz in ``x`` (``safe_set.lipschitz``: 1 for a
    Cartesian safe set, the arm's bound for a joint-space one) and ``L_t``-Lipschitz in ``t``
    (``L_t`` is the fastest shape speed). Every ``t`` is within ``dt/2`` of a sample ``t_i``, and
@@ -322,7 +323,8 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     stride = first_stride(safe_set) if stride is None else stride
     for k in range(EXTENSIONS + 1):
         horizon = t_end + k * dmp.tau
-        # the fine roll-out first: the coarse one's basis is then every other row of its basis
+        # the fine roll-out first: the coarse one's basis, where one is computed, is then every
+        # other row of the fine one's
         fine = dmp.rollout(horizon, 2 * half, acceleration=False, shared=True)
         tc, yc, ydc, yddc = dmp.rollout(horizon, half, shared=True)
         base = _run(dmp, fine, (yc, ydc))
