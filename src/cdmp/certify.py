@@ -6,7 +6,10 @@ The certificate never looks at a solver's internals: it re-integrates the DMP OD
 1. **Samples.** RK4 on a uniform grid of step ``dt`` (default ``tau / 2000``) on ``[0, t_end]``;
    the integration error is bounded by the difference to a run with step ``2 dt`` (RK4's error
    at ``dt`` is about 1/15 of that difference, so this over-estimates it): ``|y(t_i) - y_i| <=
-   err`` and ``|dy/dt(t_i) - v_i| <= err / tau``.
+   err`` and ``|dy/dt(t_i) - v_i| <= err / tau``. Both runs are the superposition of RK4's
+   responses to the start and to each weight (RK4 is linear in them, so this is the same run to
+   rounding), kept on disk and checked there (:meth:`DMP.rollout` with ``shared``; with the
+   cache off, the recurrence itself).
 2. **Between samples.** ``h`` is ``L``-Lipschitz in ``x`` (``safe_set.lipschitz``: 1 for a
    Cartesian safe set, the arm's bound for a joint-space one) and ``L_t``-Lipschitz in ``t``
    (``L_t`` is the fastest shape speed). Every ``t`` is within ``dt/2`` of a sample ``t_i``, and
@@ -51,13 +54,14 @@ The certificate never looks at a solver's internals: it re-integrates the DMP OD
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
 
-from .dmp import _system_matrix, phase
+from .dmp import phase
 from .screen import Screening, first_stride, screen
 
 EXTENSIONS = 2
@@ -148,14 +152,21 @@ class Certificate:
 @lru_cache(maxsize=64)
 def _lyapunov(alpha_z, beta_z, tau):
     """``P`` of the module docstring (item 4), its extreme eigenvalues and ``||A_s||_2``, per DMP
-    gains. ``A^T P + P A = -I`` is solved as the 4 x 4 linear system of its entries (row-major
-    ``vec(A^T P + P A) = (A^T kron I + I kron A^T) vec(P)``)."""
-    A = _system_matrix(alpha_z, beta_z, tau)
-    eye = np.eye(2)
-    P = np.linalg.solve(np.kron(A.T, eye) + np.kron(eye, A.T), -eye.ravel()).reshape(2, 2)
-    P = 0.5 * (P + P.T)
-    lam = np.linalg.eigvalsh(P)
-    return P, lam[0], lam[-1], np.linalg.norm(A, 2)
+    gains, in closed form (LAPACK's first calls cost a new process more than the formulas).
+
+    With ``A_s = [[0, 1], [-k, -c]] / tau`` (``k = alpha_z beta_z``, ``c = alpha_z``), the entries
+    of ``A^T P + P A = -I`` give ``P = tau [[c / 2k + (1 + k) / 2c, 1 / 2k], [1 / 2k, (1 + k) /
+    2ck]]``, whose determinant ``tau^2 (c^2 + (1 + k)^2) / (4 c^2 k)`` gives the smaller eigenvalue
+    without cancellation; ``||A_s||^2`` is the larger eigenvalue of ``A_s^T A_s`` (trace ``(1 + k^2
+    + c^2) / tau^2``, determinant ``k^2 / tau^4``)."""
+    k, c = alpha_z * beta_z, alpha_z
+    p, q, r = c / (2 * k) + (1 + k) / (2 * c), 1 / (2 * k), (1 + k) / (2 * c * k)
+    lam_max = (p + r) / 2 + math.hypot((p - r) / 2, q)
+    lam_min = (c * c + (1 + k) ** 2) / (4 * c * c * k) / lam_max
+    # trace^2 - 4 det = ((k - 1)^2 + c^2) ((k + 1)^2 + c^2), a product of sums
+    trace = 1 + k * k + c * c
+    norm = math.sqrt((trace + math.sqrt(((k - 1) ** 2 + c * c) * ((k + 1) ** 2 + c * c))) / 2)
+    return tau * np.array([[p, q], [q, r]]), tau * lam_min, tau * lam_max, norm / tau
 
 
 def state_bound(dmp, x, t):
@@ -215,10 +226,10 @@ class _Level(NamedTuple):
         return self.todo & ~(self.screening.lower >= 0)
 
 
-def _run(dmp, t_end, steps_per_tau, previous):
-    """:class:`_Run` on ``[0, t_end]`` with ``steps_per_tau`` RK4 steps per ``tau``; ``previous``
-    is the run at twice the step, ``(y, yd)`` on its grid (item 1 of the module docstring)."""
-    t, y, yd, _ = dmp.rollout(t_end, steps_per_tau, acceleration=False)
+def _run(dmp, rolled, previous):
+    """:class:`_Run` of the roll-out ``rolled`` (``dmp.rollout``'s ``t, y, yd``); ``previous`` is
+    the run at twice the step, ``(y, yd)`` on its grid (item 1 of the module docstring)."""
+    t, y, yd = rolled[:3]
     y_prev, yd_prev = previous
     # the Euclidean norm over the dimensions, since err bounds distances (the drop of h between
     # samples, the tail ball): in d dimensions the largest coordinate can be sqrt(d) times smaller
@@ -265,7 +276,8 @@ def _levels(dmp, safe_set, run, stride):
         if not unproved.any() or not np.all(levels[-1].screening.h[unproved] > 0):
             break
         previous = levels[-1].run
-        run = _run(dmp, t_end, steps_per_tau << len(levels), (previous.y, previous.yd))
+        finer = dmp.rollout(t_end, steps_per_tau << len(levels), acceleration=False)
+        run = _run(dmp, finer, (previous.y, previous.yd))
         levels.append(_prove(dmp, safe_set, run, _finer(unproved), stride))
     return levels
 
@@ -311,8 +323,11 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     stride = first_stride(safe_set) if stride is None else stride
     for k in range(EXTENSIONS + 1):
         horizon = t_end + k * dmp.tau
-        tc, yc, ydc, yddc = dmp.rollout(horizon, half)
-        base = _run(dmp, horizon, 2 * half, (yc, ydc))
+        # the fine roll-out first: the coarse one's basis, where one is computed, is then every
+        # other row of the fine one's
+        fine = dmp.rollout(horizon, 2 * half, acceleration=False, shared=True)
+        tc, yc, ydc, yddc = dmp.rollout(horizon, half, shared=True)
+        base = _run(dmp, fine, (yc, ydc))
         radius, tail = _tail(dmp, safe_set, base)
         if tail >= 0 or not np.isfinite(radius):
             break

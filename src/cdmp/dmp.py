@@ -30,7 +30,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ._cache import RecentCache
+from ._cache import RecentCache, folder, mapped
 from .errors import FieldError
 
 CHUNK_EXPONENT = 300.0
@@ -213,9 +213,14 @@ def integrate(alpha_z, beta_z, tau, dt, x0, forcing_half_steps):
         # v[i, :, k] = sum_j taps[i, j] f_{2k+j} (k >= 0), from the (column, time) forcing
         v[..., 1] = M @ x0 + Nt @ F[:3] + a[1] * x0
     if n_steps >= 2:
+        # summed into v tap by tap: a stack of the five windows costs five times the forcing in
+        # new memory, and a new process pays for every page of it
         Ft, last = F.T, 2 * n_steps - 3
-        windows = np.stack([Ft[:, j : last + j : 2] for j in range(5)])  # (5, m, n_steps - 1)
-        v[..., 2:] = (taps @ windows.reshape(5, -1)).reshape(2, x0.shape[1], n_steps - 1)
+        term = np.empty((x0.shape[1], n_steps - 1))
+        for i in range(2):
+            out = np.multiply(Ft[:, 0:last:2], taps[i, 0], out=v[i, :, 2:])
+            for j in range(1, 5):
+                out += np.multiply(Ft[:, j : last + j : 2], taps[i, j], out=term)
     return _second_order(a, v).transpose(2, 0, 1)
 
 
@@ -270,6 +275,8 @@ def _acceleration(dmp, e, yd, f):
 
 _FEATURES = RecentCache(8)
 """Basis values on a roll-out grid depend only on the basis, ``tau`` and the grid: computed once."""
+_UNIT = RecentCache(8)
+"""Sensitivities in units of ``tau`` on the grids of shared roll-outs (:meth:`DMP._unit_responses`)."""
 
 
 @dataclass(frozen=True)
@@ -497,17 +504,34 @@ class DMP:
         def make():
             if finer in _FEATURES:
                 # the same times, every other one, to the last bit (halving dt is exact): the
-                # certificate's coarse grid after its fine one
-                X = np.ascontiguousarray(_FEATURES.get(finer, None)[::2])
-            else:
-                th = np.arange(2 * n_steps + 1) * (dt / 2)
-                X = forcing_features(phase(th, self.alpha_s, self.tau), self.centers, self.widths)
+                # coarse grid of a certificate after its fine one; a view, as new memory costs a
+                # new process more than reading it strided does
+                return _FEATURES.get(finer, None)[::2]
+            th = np.arange(2 * n_steps + 1) * (dt / 2)
+            X = forcing_features(phase(th, self.alpha_s, self.tau), self.centers, self.widths)
             X.flags.writeable = False
             return X
 
         return _FEATURES.get(basis + (dt, n_steps), make)
 
-    def rollout(self, t_end=None, samples_per_tau=1000, yd0=None, acceleration=True):
+    def _unit_responses(self, per_tau, n_steps, orders):
+        """RK4's responses of ``(y - g, dy/du, d2y/du2)[:orders]`` to ``(y0 - g, dy/du(0), w)`` in
+        the time ``u = t / tau``, on ``n_steps`` steps of ``1 / per_tau`` (:meth:`responses` for
+        ``tau = 1``); shape (orders, 2 + n_basis, n_steps + 1), read-only. In ``u`` the DMP's
+        equations hold no ``tau``, and RK4 with ``per_tau`` steps per ``tau`` commutes with the
+        rescaling, so every process and every ``tau`` shares them: kept in memory and on disk
+        (:func:`cdmp._cache.mapped`)."""
+        key = (self.alpha_z, self.beta_z, self.alpha_s, self.centers.tobytes(), self.widths.tobytes())
+        key += (per_tau, n_steps, orders)
+
+        def compute():
+            states = self.with_task(tau=1.0)._states(n_steps / per_tau, per_tau, orders > 2)[1:]
+            return np.concatenate([x.T for x in states[:orders]])
+
+        rows, n = orders * (2 + self.n_basis), n_steps + 1
+        return _UNIT.get(key, lambda: mapped(repr(key).encode(), compute, (rows, n)).reshape(orders, -1, n))
+
+    def rollout(self, t_end=None, samples_per_tau=1000, yd0=None, acceleration=True, shared=False):
         """Integrate the DMP from rest (or ``yd0``) at ``y0`` on ``[0, t_end]``.
 
         Parameters
@@ -520,6 +544,12 @@ class DMP:
             Initial velocity, default zero.
         acceleration : bool
             Also compute the acceleration (else ``ydd`` is ``None``).
+        shared : bool
+            ``t_end`` is a whole number of steps and the motion is the superposition of the
+            sensitivities on the grid (RK4 is linear in the start and the weights), kept on disk
+            in units of ``tau`` and shared by every process and every ``tau``
+            (:meth:`_unit_responses`); the same motion to rounding, without a recurrence. With
+            the cache on disk off, the recurrence.
 
         Returns
         -------
@@ -529,13 +559,29 @@ class DMP:
         """
         t_end = 3.0 * self.tau if t_end is None else float(t_end)
         dt, n_steps = self._grid(t_end, samples_per_tau)
+        t = np.arange(n_steps + 1) * dt
+        z0 = np.zeros(self.n_dims) if yd0 is None else self.tau * np.asarray(yd0, dtype=float)
+        if shared:
+            per_tau = int(samples_per_tau)
+            if per_tau != samples_per_tau or abs(t_end / self.tau * per_tau - n_steps) > 1e-9 * n_steps:
+                raise ValueError(f"t_end = {t_end!r} is not a whole number of steps of tau / {samples_per_tau}")
+        # without a cache on disk every process would integrate the 2 + n_basis sensitivities,
+        # which costs more than the roll-outs they replace
+        if shared and folder() is not None:
+            # every order is linear in (y0 - g, z0, w): one product each, scaled from u to t
+            S = self._unit_responses(per_tau, n_steps, 3 if acceleration else 2)
+            A = np.concatenate([self.y0[:, None] - self.goal[:, None], z0[:, None], self.weights.T], axis=1)
+            out = np.matmul(A * (self.tau ** -np.arange(len(S)))[:, None, None], S)  # (orders, d, n)
+            out[0] += self.goal[:, None]
+            # returned as (n, d) views, so the sums ran along time
+            y, yd, ydd = out[0].T, out[1].T, (out[2].T if acceleration else None)
+            return t, y, yd, ydd
         # computed as (d, n): integrate() reads each dimension along time
         F = (self.weights.T @ self._features_half_steps(dt, n_steps).T).T
-        z0 = np.zeros(self.n_dims) if yd0 is None else self.tau * np.asarray(yd0, dtype=float)
         x = integrate(self.alpha_z, self.beta_z, self.tau, dt, np.stack([self.y0 - self.goal, z0]), F)
         e, yd = x[:, 0], x[:, 1] / self.tau
         ydd = _acceleration(self, e, yd, F[::2]) if acceleration else None
-        return np.arange(n_steps + 1) * dt, e + self.goal, yd, ydd
+        return t, e + self.goal, yd, ydd
 
     def forcing(self, t):
         """Forcing term ``f(s(t))`` at times ``t`` (n,); shape (n, d)."""
@@ -570,6 +616,15 @@ class DMP:
         -------
         Responses
         """
+        t, e, vel, acc = self._states(t_end, samples_per_tau)
+        return Responses(
+            t=t, P=e[:, :2], dP=vel[:, :2], ddP=acc[:, :2], Phi=e[:, 2:], dPhi=vel[:, 2:], ddPhi=acc[:, 2:]
+        )
+
+    def _states(self, t_end=None, samples_per_tau=1000, acceleration=True):
+        """The columns of :meth:`responses`, ``(y0 - g, z0, w)``: times (n,), and the responses of
+        ``y - g``, ``dy/dt`` and (or ``None``) ``d2y/dt2``, each of shape (n, 2 + n_basis) as a
+        view of (2 + n_basis, n) memory."""
         t_end = 3.0 * self.tau if t_end is None else float(t_end)
         dt, n_steps = self._grid(t_end, samples_per_tau)
         X = self._features_half_steps(dt, n_steps)
@@ -583,11 +638,8 @@ class DMP:
         x = integrate(self.alpha_z, self.beta_z, self.tau, dt, x0, F)
         e, z = x[:, 0], x[:, 1]
         vel = z / self.tau
-        acc = _acceleration(self, e, vel, F[::2])
-        t = np.arange(n_steps + 1) * dt
-        return Responses(
-            t=t, P=e[:, :2], dP=vel[:, :2], ddP=acc[:, :2], Phi=e[:, 2:], dPhi=vel[:, 2:], ddPhi=acc[:, 2:]
-        )
+        acc = _acceleration(self, e, vel, F[::2]) if acceleration else None
+        return np.arange(n_steps + 1) * dt, e, vel, acc
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self):
