@@ -90,3 +90,22 @@ def test_the_panda_drawing_is_certified_only_with_the_pen_on_the_board_and_the_a
         assert result.mujoco_check["ok"] and result.mujoco_check["min_distance"] >= 0
     else:
         assert result.status != "certified" and result.message
+
+
+@pytest.mark.parametrize("name", ["gen3_wall_hop", "panda_drawing"])
+def test_an_arm_experiments_h_is_the_fold_of_every_term_to_the_last_bit(name, mujoco):
+    """The skipped terms and the self pairs left out where they cannot matter change no bit of
+    ``h``, on the poses a dense check and the certificate pass it: one, a few spread along the
+    motion, and the whole motion."""
+    from cdmp.safe_set import smin
+    from cdmp.shapes import NUMPY
+
+    problem = load_scenario(EXPERIMENTS / f"{name}.yaml").problem
+    safe = problem.safe_set
+    t, q = problem.dmp.rollout(problem.t_end)[:2]
+    for rows in (np.arange(1), np.linspace(0, len(t) - 1, 64).astype(int), np.arange(len(t))):
+        T = safe._terms(NUMPY, q[rows], t[rows], safe.params(), bounded=False)
+        plain = T[0]
+        for v in T[1:]:
+            plain = smin(NUMPY, plain, v, safe.blend)
+        assert np.array_equal(safe.h(q[rows], t[rows]), plain - safe.margin)

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from cdmp import Box, Capsule, Cylinder, HalfSpace, Moving, SafeSet, Sphere, smin
+from cdmp.safe_set import running_min
 from cdmp.shapes import NUMPY
 
 FINITE = st.floats(-1e3, 1e3, allow_nan=False)
@@ -320,3 +321,13 @@ def test_a_safe_set_has_a_readable_repr_and_equality():
     )
     assert eval(repr(safe)) == safe
     assert safe != SafeSet(avoid=[Sphere([0.5, 0.0], 0.1)], stay_inside=[Box([0, 0], [1, 1])])
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (7, 3), (70, 47), (300, 9), (40, 300)])
+def test_running_min_is_the_rows_minima_one_by_one_with_a_nan_carried_forward(shape):
+    V = np.random.default_rng(shape[0]).normal(size=shape)
+    V[np.random.default_rng(1).random(shape) < 0.01] = np.nan
+    expected = V.copy()
+    for r in range(1, len(V)):
+        expected[r] = np.minimum(expected[r - 1], V[r])
+    assert np.array_equal(running_min(V), expected, equal_nan=True)

@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import FieldError
-from .safe_set import fold
+from .safe_set import fold, running_min
 from .shapes import CASADI, NUMPY, norm
 
 
@@ -251,9 +251,8 @@ class JointSafeSet:
         low, high = G - change, G + change
         U = np.empty_like(G)  # U[r]: the smallest of the stretch's largest ``before`` and high[:r]
         U[0] = np.maximum.reduceat(before, anchors)
-        for r in range(1, len(U)):
-            np.minimum(U[r - 1], high[r - 1], out=U[r])
-        exact = ~(low - U >= 2 * self.blend + PAIR_SLACK)  # NaN: exact
+        U[1:] = high[:-1]
+        exact = ~(low - running_min(U) >= 2 * self.blend + PAIR_SLACK)  # NaN: exact
         if exact.mean() > PAIR_DENSE:
             return norm(NUMPY, [c[i] - c[j] for c in xyz]) - reach[:, None]
         needed = np.flatnonzero(exact.any(axis=1))

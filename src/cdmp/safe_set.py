@@ -32,6 +32,36 @@ SKIPPING_FOLD = 16
 Cartesian safe set's few shapes) its bookkeeping costs more than it saves."""
 
 
+SCAN_BLOCK = 8
+"""Rows per block of :func:`running_min`'s scan."""
+SCAN_WIDE = 256
+"""Columns from which :func:`running_min` takes the rows one by one: each step's work then
+outweighs its call, and the blocked scan's strided steps cost more than they save."""
+
+
+def running_min(V):
+    """``out[r] = min(V[0], ..., V[r])`` for ``V`` (p, k), NaN carried forward; every way
+    below gives the same values (``min`` is exact). Narrow ``V``: the rows in blocks of
+    :data:`SCAN_BLOCK`, each step of the scan for all blocks at once, then each block lowered by
+    the minimum of the blocks before it, about ``SCAN_BLOCK + 2`` array steps instead of ``p``
+    (numpy's ``minimum.accumulate`` on axis 0 is several times slower per entry than either)."""
+    p, k = V.shape
+    if k >= SCAN_WIDE:
+        out = np.empty_like(V)
+        out[0] = V[0]
+        for r in range(1, p):
+            np.minimum(out[r - 1], V[r], out=out[r])
+        return out
+    W = np.full((-(-p // SCAN_BLOCK) * SCAN_BLOCK, k), np.inf)
+    W[:p] = V
+    W = W.reshape(-1, SCAN_BLOCK, k)
+    for o in range(1, SCAN_BLOCK):
+        np.minimum(W[:, o - 1], W[:, o], out=W[:, o])
+    if len(W) > 1:
+        np.minimum(W[1:], np.minimum.accumulate(W[:-1, -1], axis=0)[:, None], out=W[1:])
+    return W.reshape(-1, k)[:p]
+
+
 def fold(ns, terms, k):
     """``smin(...smin(smin(T_0, T_1), T_2)..., T_last)`` with blend ``k``: CasADi over a list of
     scalars; numpy over the rows of ``T`` (n_terms, n), one value per column, equal to the plain
@@ -53,10 +83,7 @@ def fold(ns, terms, k):
     h = T[0].copy()
     if len(T) == 1:
         return h
-    before = np.empty_like(T[:-1])  # running minima (np.minimum.accumulate on axis 0 is 4x slower)
-    before[0] = T[0]
-    for i in range(1, len(before)):
-        np.minimum(before[i - 1], T[i], out=before[i])
+    before = running_min(T[:-1])
     matters = ~(T[1:] - before >= 2 * k)
     for i in np.flatnonzero(matters.any(axis=1)):
         cols = slice(None) if matters[i].all() else np.flatnonzero(matters[i])
