@@ -74,6 +74,13 @@ def test_tool_point_is_the_tool_offset_in_the_flange_frame(robot):
     assert sym.shape == (3, 1)
 
 
+def test_cover_and_tool_give_the_centres_and_the_tool_point_to_the_bit(robot):
+    Q = random_q(robot.lower, robot.upper, 5, seed=3)
+    C, tool = robot.cover_and_tool(Q)
+    assert np.array_equal(C, robot.centers(NUMPY, Q).transpose(2, 1, 0))
+    assert np.array_equal(tool, robot.tool_point(NUMPY, Q).T)
+
+
 def test_center_speed_bound_is_never_exceeded_by_the_jacobian_on_random_q(robot):
     # the bound holds for all q, not only within the joint limits
     Q = np.random.default_rng(3).uniform(-np.pi, np.pi, size=(400, robot.n_joints))

@@ -114,6 +114,10 @@ class ToyArm:
         p = self._points(ns, q, [self.tool[0]], [self.tool[1]])
         return p[:, 0, :] if ns is NUMPY else p.T
 
+    def cover_and_tool(self, q):
+        """Centres (3, m, n) and tool point (3, n), coordinates first (numpy)."""
+        return self.centers(NUMPY, q).transpose(2, 1, 0), self.tool_point(NUMPY, q).T
+
 
 def toy_arm():
     """Three joints (yaw at the base, then two pitches): a 0.3 m column, a 0.4 m upper arm and a

@@ -20,7 +20,8 @@ folding lower bounds of the terms gives a lower bound of ``h`` (:meth:`JointSafe
 
 The robot is any object with the attributes of :func:`cdmp.robots.load_robot`'s models: ``name``,
 ``lower``, ``upper``, ``radii`` (m,), ``self_pairs`` (p, 2), ``centers(ns, q)``,
-``tool_point(ns, q)``, ``center_speed_bound`` (m,) and ``tool_speed_bound``.
+``tool_point(ns, q)``, ``cover_and_tool(q)``, ``center_speed_bound`` (m,) and
+``tool_speed_bound``.
 """
 
 from __future__ import annotations
@@ -40,13 +41,10 @@ def _rows(ns, A, n_rows):
     return list(np.ascontiguousarray(A.T)) if ns is NUMPY else [A[i] for i in range(n_rows)]
 
 
-def _xyz(ns, C):
-    """Coordinates of sphere centres: numpy ``(n, m, 3)`` -> 3 arrays (m, n); CasADi ``(m, 3)``
-    -> 3 columns (m, 1). Either way a world formula evaluates every sphere at once. (Numpy
-    rows are made contiguous: the fold reads each row once, and strided rows are slow.)"""
-    return (
-        [np.ascontiguousarray(C[..., k].T) for k in range(3)] if ns is NUMPY else [C[:, k] for k in range(3)]
-    )
+def _xyz(C):
+    """Coordinates of sphere centres, CasADi ``(m, 3)`` -> 3 columns (m, 1): a world formula
+    evaluates every sphere at once (numpy's come so from :meth:`JointSafeSet._points`)."""
+    return [C[:, k] for k in range(3)]
 
 
 PAIR_STRIDE = 8
@@ -197,10 +195,11 @@ class JointSafeSet:
         joints = _rows(ns, q, self.dim)
         blocks = [[side * (joints[j] - b) for j, side, b in self._limits]]
         n_world = 0 if self.world is None else len(self.world.params())
+        xyz, tool = self._points(ns, q, spheres.size or len(pairs), self.tool is not None)
         if spheres.size or len(pairs):
-            xyz = _xyz(ns, self.robot.centers(ns, q))
             if spheres.size:
-                values = self.world._formula(ns, [c[spheres] for c in xyz], t, p[:n_world])
+                world = xyz if kept is None else [c[spheres] for c in xyz]
+                values = self.world._formula(ns, world, t, p[:n_world])
                 blocks.append(values - _column(ns, self._radii[spheres]))
             if len(pairs) and ns is NUMPY and bounded:
                 before = np.min(
@@ -213,7 +212,6 @@ class JointSafeSet:
                     norm(ns, [c[i] - c[j] for c in xyz]) - _column(ns, self._radii[i] + self._radii[j])
                 )
         if self.tool is not None:
-            tool = _rows(ns, self.robot.tool_point(ns, q), 3)
             blocks.append([self.tool._formula(ns, tool, t, p[n_world:])])
         if ns is NUMPY:
             return np.vstack(
@@ -225,6 +223,18 @@ class JointSafeSet:
                 ]
             )
         return [v for b in blocks for v in (b if isinstance(b, list) else [b[k] for k in range(b.numel())])]
+
+    def _points(self, ns, q, cover, tool):
+        """The sphere centres as 3 coordinates, numpy (m, n) each, CasADi columns (m, 1), and the
+        tool point as 3 coordinates, (n,) or scalars: numpy both from one forward kinematics,
+        CasADi each only if asked (else None)."""
+        if ns is NUMPY:
+            C, p = self.robot.cover_and_tool(q)
+            return list(C), list(p)
+        return (
+            _xyz(self.robot.centers(ns, q)) if cover else None,
+            _rows(ns, self.robot.tool_point(ns, q), 3) if tool else None,
+        )
 
     def _pair_terms(self, q, xyz, pairs, before):
         """The self pairs' terms for :func:`fold` after terms whose minimum is ``before`` (n,):

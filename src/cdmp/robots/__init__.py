@@ -11,6 +11,8 @@
 - ``self_pairs`` (p, 2): sphere pairs of links that may collide (i < j);
 - ``centers(ns, q)`` and ``tool_point(ns, q)``: forward kinematics over the namespace
   (:mod:`cdmp.robots.kinematics`), ``ns`` one of ``cdmp.shapes.NUMPY`` / ``CASADI``;
+  ``cover_and_tool(q)``: both in numpy from one forward kinematics, coordinates first
+  ((3, m, n) and (3, n));
 - ``center_speed_bound`` (m,), ``tool_speed_bound``: proved bounds of ``||dp/dq||_2`` over all q;
 - ``model_file``: the URDF / MJCF with the real collision meshes (:mod:`cdmp.robots.mujoco_check`).
 """

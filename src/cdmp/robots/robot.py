@@ -169,6 +169,16 @@ class Robot:
         p = self.chain.points(ns, _batch(ns, q), [self.flange_index], [self.tool])
         return p[:, 0, :] if ns is NUMPY else p.T
 
+    def cover_and_tool(self, q):
+        """Sphere centres and tool point from one forward kinematics (numpy), coordinates first.
+
+        ``q`` (n, n_joints) -> centres (3, m, n) and tool point (3, n): the values of
+        :meth:`centers` and :meth:`tool_point`, to the bit.
+        """
+        T = self.chain.frame_array(_batch(NUMPY, q))
+        tool = self.chain.placed(T, [self.flange_index], [self.tool])[:, 0]
+        return self.chain.placed(T, self.sphere_frame, self.sphere_local), tool
+
     def link_frames(self, q):
         """Poses of every chain link: ``R`` (n, n_links, 3, 3) and ``p`` (n, n_links, 3)."""
         T = self.chain.frame_array(_batch(NUMPY, q))
