@@ -30,8 +30,9 @@ import casadi as ca
 import numpy as np
 
 from .errors import FieldError
-from .safe_set import fold, running_min
-from .shapes import CASADI, NUMPY, norm
+from .safe_set import fold
+from .self_pairs import SelfPairs, pair_distance
+from .shapes import CASADI, NUMPY
 
 
 def _rows(ns, A, n_rows):
@@ -45,17 +46,6 @@ def _xyz(C):
     """Coordinates of sphere centres, CasADi ``(m, 3)`` -> 3 columns (m, 1): a world formula
     evaluates every sphere at once (numpy's come so from :meth:`JointSafeSet._points`)."""
     return [C[:, k] for k in range(3)]
-
-
-PAIR_STRIDE = 8
-"""Samples from one exact evaluation of every self pair to the next in :meth:`JointSafeSet._pair_terms`."""
-PAIR_DENSE = 0.25
-"""Share of the self pairs' values needed above which :meth:`JointSafeSet._pair_terms` takes them
-all: gathering each value needed costs more than gathering all of them in one go."""
-PAIR_SLACK = 1e-9
-"""Metres by which a self pair's bound must clear the fold besides ``2 blend``: more than the
-rounding of forward kinematics, so that the fold is the plain one's to the last bit even with
-``blend = 0``."""
 
 
 def _column(ns, v):
@@ -128,6 +118,11 @@ class JointSafeSet:
             else np.zeros((0, 2), dtype=int)
         )
         self._pairs = pairs
+        self._self = (
+            SelfPairs(pairs, self._radii, self._L, robot.sphere_link, robot.cover_and_tool(np.zeros((1, self.dim)))[0][..., 0])
+            if len(pairs)
+            else None
+        )
         if not (self._limits or len(pairs) or world is not None or tool is not None):
             raise ValueError(
                 "the joint safe set constrains nothing: no finite joint limit, world, tool or self pair"
@@ -188,7 +183,7 @@ class JointSafeSet:
         the cover and ``robot.self_pairs``): numpy an array (n_terms, n) for ``q`` of shape (n,
         n_joints), CasADi a list of scalars for ``q`` of shape (n_joints, 1). With ``bounded``,
         numpy's self pairs are only those that can change :func:`fold`, and only where they can
-        (:meth:`_pair_terms`): the fold is the same, but not the rows."""
+        (:meth:`cdmp.self_pairs.SelfPairs.terms`): the fold is the same, but not the rows."""
         spheres = np.arange(self._radii.size) if kept is None else np.asarray(kept[0], dtype=int)
         pairs = self._pairs if kept is None else self._pairs[np.asarray(kept[1], dtype=int)]
         spheres = spheres if self.world is not None else spheres[:0]
@@ -205,12 +200,11 @@ class JointSafeSet:
                 before = np.min(
                     [np.full(len(q), np.inf)] + [np.min(b, axis=0) for b in blocks if len(b)], axis=0
                 )
-                blocks.append(self._pair_terms(q, xyz, pairs, before))
+                blocks.append(self._self.terms(q, xyz, before, self.blend))
             elif len(pairs):
                 i, j = pairs[:, 0], pairs[:, 1]
-                blocks.append(
-                    norm(ns, [c[i] - c[j] for c in xyz]) - _column(ns, self._radii[i] + self._radii[j])
-                )
+                reach = _column(ns, self._radii[i] + self._radii[j])
+                blocks.append(pair_distance(ns, [c[i] for c in xyz], [c[j] for c in xyz], reach))
         if self.tool is not None:
             blocks.append([self.tool._formula(ns, tool, t, p[n_world:])])
         if ns is NUMPY:
@@ -236,44 +230,6 @@ class JointSafeSet:
             _rows(ns, self.robot.tool_point(ns, q), 3) if tool else None,
         )
 
-    def _pair_terms(self, q, xyz, pairs, before):
-        """The self pairs' terms for :func:`fold` after terms whose minimum is ``before`` (n,):
-        the rows (k, n) of the pairs that can change the fold somewhere, in order, exact where
-        they can and ``+inf`` where they provably cannot (so the fold skips them there, and the
-        running minima it compares with stay above the fold: see :func:`fold`).
-
-        A pair's term is ``(L_i + L_j)``-Lipschitz in ``q`` (module docstring). It is taken
-        exactly at every :data:`PAIR_STRIDE`-th sample, the anchors; over the stretch of samples
-        from one anchor to the next it is then within its constant times the farthest ``q`` gets
-        from the anchor of its value there. The fold before pair ``r`` is at most ``U_r``, the
-        smallest of ``before`` and the upper bounds of the pairs before ``r``; where the lower
-        bound of ``r`` is ``2 blend`` (plus :data:`PAIR_SLACK`) above ``U_r`` throughout a
-        stretch, the term leaves the fold unchanged there. On a Gen3 reach 1% of the 735 pairs'
-        values are needed.
-        """
-        i, j = pairs[:, 0], pairs[:, 1]
-        reach = self._radii[i] + self._radii[j]
-        n, S = len(q), PAIR_STRIDE
-        anchors = np.arange(0, n, S)
-        G = norm(NUMPY, [a[i] - a[j] for a in (c[:, anchors] for c in xyz)]) - reach[:, None]
-        step = np.linalg.norm(q - np.repeat(q[anchors], S, axis=0)[:n], axis=1)
-        change = (self._L[i] + self._L[j])[:, None] * np.maximum.reduceat(step, anchors)
-        low, high = G - change, G + change
-        U = np.empty_like(G)  # U[r]: the smallest of the stretch's largest ``before`` and high[:r]
-        U[0] = np.maximum.reduceat(before, anchors)
-        U[1:] = high[:-1]
-        exact = ~(low - running_min(U) >= 2 * self.blend + PAIR_SLACK)  # NaN: exact
-        if exact.mean() > PAIR_DENSE:
-            return norm(NUMPY, [c[i] - c[j] for c in xyz]) - reach[:, None]
-        needed = np.flatnonzero(exact.any(axis=1))
-        T = np.full((needed.size, n), np.inf)
-        rows, stretch = np.nonzero(exact[needed])
-        cols = (stretch[:, None] * S + np.arange(S)).ravel()
-        rows, cols = np.repeat(rows, S)[cols < n], cols[cols < n]
-        k = needed[rows]
-        T[rows, cols] = norm(NUMPY, [c[i[k], cols] - c[j[k], cols] for c in xyz]) - reach[k]
-        return T
-
     def _formula(self, ns, q, t, p, kept=None):
         return fold(ns, self._terms(ns, q, t, p, kept), self.blend) - self.margin
 
@@ -281,13 +237,21 @@ class JointSafeSet:
         """The world spheres and self pairs whose terms come within ``reach`` of 0 along the
         motion ``X`` (n, n_joints) at times ``t`` (n,), as ``kept`` of :meth:`casadi_function`;
         the closest one at least, so that a function of them has a term."""
-        T = self._terms(NUMPY, np.atleast_2d(X), t, self.params(), bounded=False)
-        n_lim, m = len(self._limits), (self._radii.size if self.world is not None else 0)
-        low = T[n_lim : n_lim + m + len(self._pairs)].min(axis=1)
-        near = low < reach
-        if low.size and not near.any():
-            near[np.argmin(low)] = True
-        return np.flatnonzero(near[:m]), np.flatnonzero(near[m:])
+        q = np.atleast_2d(X)
+        xyz, _ = self._points(NUMPY, q, True, False)
+        m = self._radii.size if self.world is not None else 0
+        low = np.zeros(0)
+        if m:
+            n_world = len(self.world.params())
+            low = (self.world._formula(NUMPY, xyz, t, self.params()[:n_world]) - self._radii[:, None]).min(axis=1)
+        spheres = np.flatnonzero(low < reach)
+        pairs = np.zeros(0, dtype=int) if self._self is None else self._self.near(xyz, reach)
+        if spheres.size or pairs.size or not (m or len(self._pairs)):
+            return spheres, pairs
+        if self._self is not None:  # none near: the closest term, of every pair's
+            low = np.concatenate([low, self._self.values(xyz).min(axis=1)])
+        k = int(np.argmin(low))
+        return (np.array([k]), pairs) if k < m else (spheres, np.array([k - m]))
 
     def h(self, X, t=0.0):
         """Barrier function ``h(q, t)`` on batched joint vectors.
