@@ -81,6 +81,25 @@ def test_cover_and_tool_give_the_centres_and_the_tool_point_to_the_bit(robot):
     assert np.array_equal(tool, robot.tool_point(NUMPY, Q).T)
 
 
+def test_no_self_pairs_distance_changes_faster_than_its_pair_speed_bound(robot):
+    """Finite differences along every joint give the gradient of each pair's distance; its norm
+    stays below the bound, which counts only the joints between the two links."""
+    Q, h = random_q(robot.lower, robot.upper, 40, seed=4), 1e-6
+    i, j = robot.self_pairs.T
+
+    def distances(Q):
+        C = robot.centers(NUMPY, Q)
+        return np.linalg.norm(C[:, i] - C[:, j], axis=2)
+
+    gradient = np.stack([(distances(Q + h * e) - distances(Q - h * e)) / (2 * h) for e in np.eye(robot.n_joints)])
+    slope = np.linalg.norm(gradient, axis=0)  # (poses, pairs)
+    assert np.all(slope <= robot.pair_speed_bound + 1e-6)
+    L = robot.center_speed_bound
+    assert np.all(robot.pair_speed_bound <= L[i] + L[j] + 1e-12)
+    assert np.median(robot.pair_speed_bound / (L[i] + L[j])) < 0.8
+    assert (slope.max(axis=0) / robot.pair_speed_bound).max() > 0.5  # not vacuous: reached within 2x
+
+
 def test_center_speed_bound_is_never_exceeded_by_the_jacobian_on_random_q(robot):
     # the bound holds for all q, not only within the joint limits
     Q = np.random.default_rng(3).uniform(-np.pi, np.pi, size=(400, robot.n_joints))

@@ -30,7 +30,7 @@ def poses(arm, n, seed=0):
 def test_a_link_pairs_bound_is_below_the_term_of_every_one_of_its_sphere_pairs(arm):
     Q = poses(arm, 300)
     pairs = SelfPairs(
-        arm.self_pairs, arm.radii, arm.center_speed_bound, arm.sphere_link, arm.cover_and_tool(Q[:1])[0][..., 0]
+        arm.self_pairs, arm.radii, arm.pair_speed_bound, arm.sphere_link, arm.cover_and_tool(Q[:1])[0][..., 0]
     )
     xyz = list(arm.cover_and_tool(Q)[0])
     bound = pairs._link_bound(xyz)[pairs._group]

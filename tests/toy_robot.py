@@ -68,6 +68,8 @@ class ToyArm:
             [self._speed_bound(k, c) for k, c in zip(self.sphere_link, self.local)]
         )
         self.tool_speed_bound = self._speed_bound(*self.tool)
+        i, j = self.self_pairs.T
+        self.pair_speed_bound = self.center_speed_bound[i] + self.center_speed_bound[j]
         self.model_file = None
 
     def _speed_bound(self, link, local):

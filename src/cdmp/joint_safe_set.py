@@ -18,10 +18,15 @@ to 1), so ``h`` is Lipschitz with the largest of these constants (:attr:`JointSa
 in ``t`` with the fastest obstacle speed. ``smin`` is also non-decreasing in each argument, so
 folding lower bounds of the terms gives a lower bound of ``h`` (:meth:`JointSafeSet.tail_lower_bound`).
 
+The self pairs' screening (:mod:`cdmp.self_pairs`) bounds each pair by the tighter
+``robot.pair_speed_bound`` (only the joints between the two links move it:
+:meth:`cdmp.robots.Robot._pair_speed_bound`); :attr:`lipschitz` keeps ``L_i + L_j``, since the
+problem's scale of ``h`` (``Problem.h_scale``), and with it the NLP, is built on that constant.
+
 The robot is any object with the attributes of :func:`cdmp.robots.load_robot`'s models: ``name``,
 ``lower``, ``upper``, ``radii`` (m,), ``self_pairs`` (p, 2), ``centers(ns, q)``,
-``tool_point(ns, q)``, ``cover_and_tool(q)``, ``center_speed_bound`` (m,) and
-``tool_speed_bound``.
+``tool_point(ns, q)``, ``cover_and_tool(q)``, ``center_speed_bound`` (m,), ``pair_speed_bound``
+(p,) and ``tool_speed_bound``.
 """
 
 from __future__ import annotations
@@ -118,10 +123,10 @@ class JointSafeSet:
             else np.zeros((0, 2), dtype=int)
         )
         self._pairs = pairs
+        self._pair_L = np.asarray(robot.pair_speed_bound, dtype=float) if len(pairs) else np.zeros(0)
+        anywhere = robot.cover_and_tool(np.zeros((1, self.dim)))[0][..., 0]
         self._self = (
-            SelfPairs(pairs, self._radii, self._L, robot.sphere_link, robot.cover_and_tool(np.zeros((1, self.dim)))[0][..., 0])
-            if len(pairs)
-            else None
+            SelfPairs(pairs, self._radii, self._pair_L, robot.sphere_link, anywhere) if len(pairs) else None
         )
         if not (self._limits or len(pairs) or world is not None or tool is not None):
             raise ValueError(

@@ -10,7 +10,7 @@ A self pair ``(i, j)`` of spheres has the term ``|p_i(q) - p_j(q)| - r_i - r_j``
   (constant: the link is rigid; measured at one pose). So for ``i`` on link ``a`` and ``j`` on link ``b``,
   ``|p_i - p_j| - r_i - r_j >= |c_a - c_b| - R_a - R_b`` (triangle inequality): one bound for all
   the sphere pairs of a link pair, at every pose.
-- **Samples.** A pair's term is ``(L_i + L_j)``-Lipschitz in ``q``; taken exactly at every
+- **Samples.** A pair's term is Lipschitz in ``q`` with the robot's ``pair_speed_bound``; taken exactly at every
   :data:`PAIR_STRIDE`-th sample (the anchors), it is bounded over the stretch to the next anchor by
   its constant times the farthest ``q`` gets from the anchor (module docstring of
   :mod:`cdmp.joint_safe_set`).
@@ -47,8 +47,9 @@ class SelfPairs:
     ----------
     pairs : int array, shape (p, 2)
         Sphere indices.
-    radii, speed : array, shape (m,)
-        The spheres' radii and the bounds ``L_i`` of their centres' speed in ``q``.
+    radii : array, shape (m,)
+    speed : array, shape (p,)
+        The pairs' Lipschitz constants in ``q`` (``robot.pair_speed_bound``).
     sphere_link : int array, shape (m,)
         The link of every sphere.
     centers : array, shape (3, m)
@@ -59,7 +60,7 @@ class SelfPairs:
         self.pairs = np.asarray(pairs, dtype=int).reshape(-1, 2)
         i, j = self.pairs[:, 0], self.pairs[:, 1]
         self.reach = radii[i] + radii[j]
-        self.speed = speed[i] + speed[j]
+        self.speed = np.asarray(speed, dtype=float)
         links, owner = np.unique(np.asarray(sphere_link, dtype=int), return_inverse=True)
         owner = owner.reshape(-1)
         # each link's ball about the centre of one of its spheres, the one that needs the smallest

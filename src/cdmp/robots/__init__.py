@@ -14,6 +14,7 @@
   ``cover_and_tool(q)``: both in numpy from one forward kinematics, coordinates first
   ((3, m, n) and (3, n));
 - ``center_speed_bound`` (m,), ``tool_speed_bound``: proved bounds of ``||dp/dq||_2`` over all q;
+  ``pair_speed_bound`` (p,): of the Lipschitz constant of each self pair's distance in q;
 - ``model_file``: the URDF / MJCF with the real collision meshes (:mod:`cdmp.robots.mujoco_check`).
 """
 

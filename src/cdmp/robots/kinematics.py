@@ -238,8 +238,11 @@ class Chain:
             out[:, on] = X[on] @ T[k]
         return out
 
-    def speed_bound(self, link, local_points):
-        """Bound ``L_i >= ||d p_i / d q||_2`` over all ``q`` for points fixed in links.
+    def speed_bound(self, link, local_points, above=None):
+        """Bound ``L_i >= ||d p_i / d q||_2`` over all ``q`` for points fixed in links; with
+        ``above`` (link indices, one per point, each an ancestor of the point's link or the link
+        itself), of the point's position in the frame of that link instead: the joints from the
+        base to ``above`` move both rigidly, so only the joints between count.
 
         Column ``j`` of the Jacobian of a point ``p`` on a link moved by joints ``J`` (those on the
         path to the base) is ``a_j x (p - o_j)``, whose norm is the distance ``r_j`` of ``p`` to the
@@ -250,7 +253,9 @@ class Chain:
         rigid body, at distances that do not depend on ``q``, and so is the distance of ``o_i`` to
         the axis of joint ``i + 1``. The distance to an axis is 1-Lipschitz, hence for every ``q``
         ``r_{i+1} <= dist(o_i, axis_{i+1}) + |p - o_1| + |o_1 - o_2| + ... + |o_{i-1} - o_i|``
-        (triangle inequality), and ``r_1`` is exactly the constant ``dist(p, axis_1)``.
+        (triangle inequality), and ``r_1`` is exactly the constant ``dist(p, axis_1)``. In the
+        frame of the link ``above``, the same walk stops at it (its own joint moves it with the
+        point).
 
         Returns
         -------
@@ -266,12 +271,13 @@ class Chain:
             for R, p in frames
         ]
         out = np.zeros(len(link))
+        stop = np.full(len(link), -1) if above is None else np.asarray(above, dtype=int)
         for i, (k, x) in enumerate(zip(link, local_points)):
             R, p = pose[int(k)]
             here = R @ np.asarray(x, float) + p
             total, reach = 0.0, 0.0
             k = int(k)
-            while k >= 0:
+            while k >= 0 and k != stop[i]:
                 j = int(self.joint[k])
                 if j >= 0:
                     Rk, pk = pose[k]
@@ -284,5 +290,17 @@ class Chain:
                     reach += float(np.linalg.norm(d))
                     here = o
                 k = int(self.parent[k])
+            if k != stop[i]:
+                raise ValueError(f"link {stop[i]} is not an ancestor of link {link[i]}")
             out[i] = np.sqrt(total)
         return out
+
+    def common_ancestor(self, a, b):
+        """The deepest link that is ``a`` or an ancestor of it and ``b`` or an ancestor of it."""
+        up = set()
+        while a >= 0:
+            up.add(a)
+            a = int(self.parent[a])
+        while b not in up:
+            b = int(self.parent[b])
+        return b

@@ -152,6 +152,35 @@ class Robot:
 
         self.center_speed_bound = chain.speed_bound(self.sphere_frame, self.sphere_local)
         self.tool_speed_bound = float(chain.speed_bound([self.flange_index], [self.tool])[0])
+        self.pair_speed_bound = self._pair_speed_bound()
+        """Bound of the Lipschitz constant in ``q`` (2-norm) of each self pair's distance
+        ``|p_i(q) - p_j(q)|``, shape (p,) (:meth:`_pair_speed_bound`)."""
+
+    def _pair_speed_bound(self):
+        """``sqrt(L_i^2 + L_j^2)`` for each self pair ``(i, j)``, ``L_i`` the speed bound of ``p_i``
+        in the frame of link ``c``, the deepest common ancestor of the two spheres' links
+        (:meth:`Chain.speed_bound` with ``above``).
+
+        Proof: ``T_c(q)`` is rigid and moves both spheres, so ``|p_i - p_j| = |x_i - x_j|`` with
+        ``x_i`` the position of ``p_i`` in frame ``c``, which depends only on the joints ``A``
+        between ``c`` and ``p_i``'s link, and ``x_j`` only on those, ``B``, between ``c`` and
+        ``p_j``'s; ``A`` and ``B`` share no joint (``c`` is the deepest common link). Hence
+        ``||p_i - p_j|(q) - |p_i - p_j|(q')| <= |x_i(q) - x_i(q')| + |x_j(q) - x_j(q')| <= L_i
+        |q_A - q'_A| + L_j |q_B - q'_B| <= sqrt(L_i^2 + L_j^2) |q - q'|`` (Cauchy-Schwarz). On a
+        serial arm ``c`` is the nearer link to the base, whose sphere is fixed in it (``L_i = 0``):
+        only the joints between the two links count, instead of ``L_i + L_j`` from the base.
+        """
+        frame, chain = self.sphere_frame, self.chain
+        if not len(self.self_pairs):
+            return np.zeros(0)
+        i, j = self.self_pairs[:, 0], self.self_pairs[:, 1]
+        links = {(a, b): chain.common_ancestor(a, b) for a, b in set(zip(frame[i].tolist(), frame[j].tolist()))}
+        c = np.array([links[a, b] for a, b in zip(frame[i].tolist(), frame[j].tolist())])
+        # each sphere's bound below each ancestor once
+        keys, back = np.unique(np.concatenate([np.stack([i, c], 1), np.stack([j, c], 1)]), axis=0, return_inverse=True)
+        bound = chain.speed_bound(frame[keys[:, 0]], self.sphere_local[keys[:, 0]], above=keys[:, 1])
+        L = bound[back.reshape(-1)].reshape(2, -1)
+        return np.sqrt(L[0] ** 2 + L[1] ** 2)
 
     @property
     def n_joints(self):
