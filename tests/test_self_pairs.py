@@ -39,7 +39,7 @@ def test_a_link_pairs_bound_is_below_the_term_of_every_one_of_its_sphere_pairs(a
     assert np.any(bound > values - 0.05)  # and not vacuous: within 5 cm of some pair's term
 
 
-@pytest.mark.parametrize("reach", [0.0, 0.02, 0.05, 0.3])
+@pytest.mark.parametrize("reach", [-1.0, 0.0, 0.02, 0.05, 0.3])
 def test_the_terms_near_a_motion_are_every_term_below_the_reach_and_only_those(arm, reach):
     """As found by evaluating every term at every pose."""
     Q = poses(arm, 120, seed=1)

@@ -253,10 +253,9 @@ class JointSafeSet:
         pairs = np.zeros(0, dtype=int) if self._self is None else self._self.near(xyz, reach)
         if spheres.size or pairs.size or not (m or len(self._pairs)):
             return spheres, pairs
-        if self._self is not None:  # none near: the closest term, of every pair's
-            low = np.concatenate([low, self._self.values(xyz).min(axis=1)])
-        k = int(np.argmin(low))
-        return (np.array([k]), pairs) if k < m else (spheres, np.array([k - m]))
+        # none near: the closest term, a sphere's where a pair's is not smaller
+        pair = None if self._self is None else self._self.closest(xyz, low.min() if m else np.inf)
+        return (spheres, np.array([pair])) if pair is not None else (np.array([int(np.argmin(low))]), pairs)
 
     def h(self, X, t=0.0):
         """Barrier function ``h(q, t)`` on batched joint vectors.

@@ -96,6 +96,17 @@ class SelfPairs:
         rows = np.flatnonzero(live[self._group])
         return rows[self.values(xyz, rows).min(axis=1, initial=np.inf) < reach] if rows.size else rows
 
+    def closest(self, xyz, below=np.inf):
+        """The pair whose term is smallest at some sample (the first of equal ones), if that
+        term is below ``below``; else None. Only the pairs of the link pairs whose bound is at
+        most the term of the pairs of the link pair with the smallest bound are evaluated."""
+        bound = self._link_bound(xyz).min(axis=1)
+        first = np.flatnonzero(self._group == np.argmin(bound))
+        rows = np.flatnonzero(bound[self._group] <= min(below, self.values(xyz, first).min()))
+        low = self.values(xyz, rows).min(axis=1, initial=np.inf)
+        k = int(np.argmin(low)) if rows.size else 0
+        return int(rows[k]) if rows.size and low[k] < below else None
+
     def terms(self, q, xyz, before, blend):
         """The self pairs' terms for :func:`~cdmp.safe_set.fold` after terms whose minimum is
         ``before`` (n,): the rows (k, n) of the pairs that can change the fold somewhere, in
