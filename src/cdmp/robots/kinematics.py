@@ -204,39 +204,13 @@ class Chain:
         numpy: array (n, m, 3); casadi: (m, 3) expression
         """
         if ns is NUMPY:
-            return self.placed(self.frame_array(q), link, local_points).transpose(2, 1, 0)
+            return LinkPoints(link, local_points).placed(self.frame_array(q)).transpose(2, 1, 0)
         frames = self.frames(ns, q)
         rows = []
         for k, x in zip(link, local_points):
             R, p = frames[int(k)]
             rows.append([_sum([_times(R[r][i], float(x[i])) for i in range(3)] + [p[r]]) for r in range(3)])
         return ca.vertcat(*[ca.horzcat(*row) for row in rows])
-
-    @staticmethod
-    def placed(T, link, local_points):
-        """Points fixed in links placed by the poses ``T`` of :meth:`frame_array` (numpy), so that
-        several point sets share one forward kinematics.
-
-        Parameters
-        ----------
-        T : array, shape (n_links, 3, 4, n)
-        link : int array, shape (m,)
-        local_points : array, shape (m, 3), each in its link's frame
-
-        Returns
-        -------
-        array, shape (3, m, n)
-            Coordinates first: each coordinate of every point is one contiguous block.
-        """
-        # the same R x + p as [R | p] [x; 1], all points of a link in one product
-        link = np.asarray(link, dtype=int)
-        X = np.asarray(local_points, dtype=float).reshape(-1, 3)
-        X = np.column_stack([X, np.ones(len(X))])
-        out = np.empty((3, len(link), T.shape[-1]))
-        for k in sorted(set(link.tolist())):  # not np.unique: its first call imports numpy.ma
-            on = np.flatnonzero(link == k)
-            out[:, on] = X[on] @ T[k]
-        return out
 
     def speed_bound(self, link, local_points, above=None):
         """Bound ``L_i >= ||d p_i / d q||_2`` over all ``q`` for points fixed in links; with
@@ -304,3 +278,26 @@ class Chain:
         while b not in up:
             b = int(self.parent[b])
         return b
+
+
+class LinkPoints:
+    """Points fixed in links (``link`` (m,), ``local_points`` (m, 3) in their links' frames),
+    grouped by link once, so that placing them (:meth:`placed`) is one product per link."""
+
+    def __init__(self, link, local_points):
+        link = np.asarray(link, dtype=int)
+        X = np.asarray(local_points, dtype=float).reshape(-1, 3)
+        self.size = len(link)
+        self._X = np.column_stack([X, np.ones(len(X))])
+        # not np.unique: its first call imports numpy.ma
+        self._groups = [(k, np.flatnonzero(link == k)) for k in sorted(set(link.tolist()))]
+        self._groups = [(k, on, self._X[on]) for k, on in self._groups]
+
+    def placed(self, T):
+        """The points in the base frame for the poses ``T`` (n_links, 3, 4, n) of
+        :meth:`Chain.frame_array`: shape (3, m, n), each coordinate of every point contiguous."""
+        # the same R x + p as [R | p] [x; 1], all points of a link in one product
+        out = np.empty((3, self.size, T.shape[-1]))
+        for k, on, X in self._groups:
+            out[:, on] = X @ T[k]
+        return out

@@ -20,6 +20,7 @@ import numpy as np
 from cdmp.errors import FieldError
 from cdmp.robots import cover as _cover
 from cdmp.robots import model as _model
+from cdmp.robots.kinematics import LinkPoints
 from cdmp.shapes import NUMPY
 
 COVER_MAX_EDGE = 0.01
@@ -150,6 +151,8 @@ class Robot:
         sp = [(i, j) for a, b in pairs for i in idx[a] for j in idx[b]]
         self.self_pairs = np.array(sp, int).reshape(-1, 2)
 
+        self._cover = LinkPoints(self.sphere_frame, self.sphere_local)
+        self._tool = LinkPoints([self.flange_index], [self.tool])
         self.center_speed_bound = chain.speed_bound(self.sphere_frame, self.sphere_local)
         self.tool_speed_bound = float(chain.speed_bound([self.flange_index], [self.tool])[0])
         self.pair_speed_bound = self._pair_speed_bound()
@@ -205,8 +208,7 @@ class Robot:
         :meth:`centers` and :meth:`tool_point`, to the bit.
         """
         T = self.chain.frame_array(_batch(NUMPY, q))
-        tool = self.chain.placed(T, [self.flange_index], [self.tool])[:, 0]
-        return self.chain.placed(T, self.sphere_frame, self.sphere_local), tool
+        return self._cover.placed(T), self._tool.placed(T)[:, 0]
 
     def link_frames(self, q):
         """Poses of every chain link: ``R`` (n, n_links, 3, 3) and ``p`` (n, n_links, 3)."""
