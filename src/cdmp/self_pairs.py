@@ -63,7 +63,7 @@ class SelfPairs:
         self.speed = np.asarray(speed, dtype=float)
         links, owner = np.unique(np.asarray(sphere_link, dtype=int), return_inverse=True)
         owner = owner.reshape(-1)
-        # each link's ball about the centre of one of its spheres, the one that needs the smallest
+        # each link's ball about the centre of one of its spheres, the one giving the smallest ball
         self._middle, self._ball = np.zeros(links.size, dtype=int), np.zeros(links.size)
         for a in range(links.size):
             own = np.flatnonzero(owner == a)
@@ -74,14 +74,13 @@ class SelfPairs:
         self._group = self._group.reshape(-1)
         self._groups = groups.reshape(-1, 2)
 
-    def __len__(self):
-        return len(self.pairs)
-
     def _link_bound(self, xyz):
-        """``|c_a - c_b| - R_a - R_b`` of every link pair (g, n): below each of its pairs' terms."""
+        """``|c_a - c_b| - R_a - R_b`` of every link pair (g, n), less :data:`PAIR_SLACK` for the
+        rounding of the balls measured at one pose: below each of its pairs' terms."""
         a, b = self._groups[:, 0], self._groups[:, 1]
         i, j = self._middle[a], self._middle[b]
-        return pair_distance(NUMPY, [c[i] for c in xyz], [c[j] for c in xyz], (self._ball[a] + self._ball[b])[:, None])
+        reach = (self._ball[a] + self._ball[b] + PAIR_SLACK)[:, None]
+        return pair_distance(NUMPY, [c[i] for c in xyz], [c[j] for c in xyz], reach)
 
     def values(self, xyz, rows=slice(None)):
         """The terms (k, n) of the pairs ``rows``, at every sample of the centres ``xyz`` (3 arrays
