@@ -53,6 +53,11 @@ def _xyz(C):
     return [C[:, k] for k in range(3)]
 
 
+H_CHUNK = 1024
+"""Poses per evaluation in :meth:`JointSafeSet.h`: a chunk's arrays stay in the cache, and the
+self pairs are screened per chunk; the values are the same whatever the chunks."""
+
+
 def _column(ns, v):
     """Per-term constants (k,) against a block of terms: numpy (k, n) needs (k, 1)."""
     return v[:, None] if ns is NUMPY else v
@@ -269,8 +274,12 @@ class JointSafeSet:
         -------
         array, shape (n,)
         """
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        return self._formula(NUMPY, X, t, self.params()) + 0 * X[:, 0]
+        X, t, p = np.atleast_2d(np.asarray(X, dtype=float)), np.asarray(t, dtype=float), self.params()
+        parts = [
+            self._formula(NUMPY, X[a : a + H_CHUNK], t if t.ndim == 0 else t[a : a + H_CHUNK], p)
+            for a in range(0, max(len(X), 1), H_CHUNK)
+        ]
+        return np.concatenate(parts) + 0 * X[:, 0]
 
     def casadi_function(self, kept=None):
         """CasADi function ``(q (n_joints,), t, p (n_params,)) -> (h, dh/dq (n_joints,), dh/dt)``
