@@ -68,6 +68,8 @@ class ToyArm:
             [self._speed_bound(k, c) for k, c in zip(self.sphere_link, self.local)]
         )
         self.tool_speed_bound = self._speed_bound(*self.tool)
+        i, j = self.self_pairs.T
+        self.pair_speed_bound = self.center_speed_bound[i] + self.center_speed_bound[j]
         self.model_file = None
 
     def _speed_bound(self, link, local):
@@ -113,6 +115,10 @@ class ToyArm:
         """Tool point: numpy (n, n_joints) -> (n, 3); CasADi -> (3, 1)."""
         p = self._points(ns, q, [self.tool[0]], [self.tool[1]])
         return p[:, 0, :] if ns is NUMPY else p.T
+
+    def cover_and_tool(self, q):
+        """Centres (3, m, n) and tool point (3, n), coordinates first (numpy)."""
+        return self.centers(NUMPY, q).transpose(2, 1, 0), self.tool_point(NUMPY, q).T
 
 
 def toy_arm():

@@ -204,17 +204,7 @@ class Chain:
         numpy: array (n, m, 3); casadi: (m, 3) expression
         """
         if ns is NUMPY:
-            # the same R x + p as [R | p] [x; 1], all points of a link in one product, laid out
-            # (3, m, n) so that each coordinate of every point is one contiguous block
-            T = self.frame_array(q)
-            link = np.asarray(link, dtype=int)
-            X = np.asarray(local_points, dtype=float).reshape(-1, 3)
-            X = np.column_stack([X, np.ones(len(X))])
-            out = np.empty((3, len(link), T.shape[-1]))
-            for k in sorted(set(link.tolist())):  # not np.unique: its first call imports numpy.ma
-                on = np.flatnonzero(link == k)
-                out[:, on] = X[on] @ T[k]
-            return out.transpose(2, 1, 0)
+            return LinkPoints(link, local_points).placed(self.frame_array(q)).transpose(2, 1, 0)
         frames = self.frames(ns, q)
         rows = []
         for k, x in zip(link, local_points):
@@ -222,8 +212,11 @@ class Chain:
             rows.append([_sum([_times(R[r][i], float(x[i])) for i in range(3)] + [p[r]]) for r in range(3)])
         return ca.vertcat(*[ca.horzcat(*row) for row in rows])
 
-    def speed_bound(self, link, local_points):
-        """Bound ``L_i >= ||d p_i / d q||_2`` over all ``q`` for points fixed in links.
+    def speed_bound(self, link, local_points, above=None):
+        """Bound ``L_i >= ||d p_i / d q||_2`` over all ``q`` for points fixed in links; with
+        ``above`` (link indices, one per point, each an ancestor of the point's link or the link
+        itself), of the point's position in the frame of that link instead: the joints from the
+        base to ``above`` move both rigidly, so only the joints between count.
 
         Column ``j`` of the Jacobian of a point ``p`` on a link moved by joints ``J`` (those on the
         path to the base) is ``a_j x (p - o_j)``, whose norm is the distance ``r_j`` of ``p`` to the
@@ -234,7 +227,9 @@ class Chain:
         rigid body, at distances that do not depend on ``q``, and so is the distance of ``o_i`` to
         the axis of joint ``i + 1``. The distance to an axis is 1-Lipschitz, hence for every ``q``
         ``r_{i+1} <= dist(o_i, axis_{i+1}) + |p - o_1| + |o_1 - o_2| + ... + |o_{i-1} - o_i|``
-        (triangle inequality), and ``r_1`` is exactly the constant ``dist(p, axis_1)``.
+        (triangle inequality), and ``r_1`` is exactly the constant ``dist(p, axis_1)``. In the
+        frame of the link ``above``, the same walk stops at it (its own joint moves it with the
+        point).
 
         Returns
         -------
@@ -250,12 +245,13 @@ class Chain:
             for R, p in frames
         ]
         out = np.zeros(len(link))
+        stop = np.full(len(link), -1) if above is None else np.asarray(above, dtype=int)
         for i, (k, x) in enumerate(zip(link, local_points)):
             R, p = pose[int(k)]
             here = R @ np.asarray(x, float) + p
             total, reach = 0.0, 0.0
             k = int(k)
-            while k >= 0:
+            while k >= 0 and k != stop[i]:
                 j = int(self.joint[k])
                 if j >= 0:
                     Rk, pk = pose[k]
@@ -268,5 +264,40 @@ class Chain:
                     reach += float(np.linalg.norm(d))
                     here = o
                 k = int(self.parent[k])
+            if k != stop[i]:
+                raise ValueError(f"link {stop[i]} is not an ancestor of link {link[i]}")
             out[i] = np.sqrt(total)
+        return out
+
+    def common_ancestor(self, a, b):
+        """The deepest link that is ``a`` or an ancestor of it and ``b`` or an ancestor of it."""
+        up = set()
+        while a >= 0:
+            up.add(a)
+            a = int(self.parent[a])
+        while b not in up:
+            b = int(self.parent[b])
+        return b
+
+
+class LinkPoints:
+    """Points fixed in links (``link`` (m,), ``local_points`` (m, 3) in their links' frames),
+    grouped by link once, so that placing them (:meth:`placed`) is one product per link."""
+
+    def __init__(self, link, local_points):
+        link = np.asarray(link, dtype=int)
+        X = np.asarray(local_points, dtype=float).reshape(-1, 3)
+        self.size = len(link)
+        self._X = np.column_stack([X, np.ones(len(X))])
+        # not np.unique: its first call imports numpy.ma
+        self._groups = [(k, np.flatnonzero(link == k)) for k in sorted(set(link.tolist()))]
+        self._groups = [(k, on, self._X[on]) for k, on in self._groups]
+
+    def placed(self, T):
+        """The points in the base frame for the poses ``T`` (n_links, 3, 4, n) of
+        :meth:`Chain.frame_array`: shape (3, m, n), each coordinate of every point contiguous."""
+        # the same R x + p as [R | p] [x; 1], all points of a link in one product
+        out = np.empty((3, self.size, T.shape[-1]))
+        for k, on, X in self._groups:
+            out[:, on] = X @ T[k]
         return out
