@@ -14,9 +14,11 @@ from .._casadi import _Buffered, _Callback
 HESSIAN_FLOOR = 0.1
 """Smallest eigenvalue of the Hessian model passed to the QP (the objective's own is 2)."""
 ACTIVE_BATCH = 8
-"""Constraint points whose second derivatives one evaluation computes. The Lagrangian's Hessian
-needs them only where a multiplier is nonzero, a few of the points, and they are costly where h
-goes through forward kinematics (an arm's joint-space h)."""
+"""Most constraint points whose second derivatives one evaluation computes. The Lagrangian's
+Hessian needs them only where a multiplier is nonzero, a few of the points, and they are costly
+where h goes through forward kinematics (an arm's joint-space h); so there are evaluations for
+every power of two up to it, and a batch is never padded (the cost is that of the points mapped,
+used or not)."""
 
 CYCLE_WINDOW = 4
 """Iterates an NLP solve remembers to see whether it cycles (:meth:`_Oracle._cycles`)."""
@@ -59,11 +61,14 @@ class _Oracle:
         self.n_c = point[0].size1_out(0)
         self.n_g = capacity * self.n_c + n_targets * target[0].size1_out(0) + n_rows
         self._rows = np.zeros(n_rows), np.zeros((n_rows, n_basis * n_dims))
+        # per group (points, targets): values and first derivatives at every point, then second
+        # derivatives in batches, largest first
+        batches = [1 << k for k in reversed(range(min(ACTIVE_BATCH, capacity).bit_length()))]
         self._groups = [
-            [_Buffered(f.map(m)) for f, m in zip(derived, (n, n, batch))]
-            for derived, n, batch in (
-                (point, capacity, min(ACTIVE_BATCH, capacity)),
-                (target, n_targets, n_targets),
+            [_Buffered(value.map(n)), _Buffered(first.map(n)), *(_Buffered(second.map(m)) for m in sizes)]
+            for (value, first, second), n, sizes in (
+                (point, capacity, batches),
+                (target, n_targets, [n_targets]),
             )
         ]
         n = n_basis * n_dims
@@ -192,19 +197,20 @@ class _Oracle:
         """The Hessians in ``u`` of ``lam . c`` where a multiplier is nonzero, in batches: per
         batch ``W`` (k, blocks, d, d, blocks), ``W[k, x, j, y, l] = sum_i lam_i d2c_i /
         du_(x, j) du_(y, l)`` at its point ``k``, and the points' rows of ``S`` (k, blocks, n_basis).
-        Constraint points go :data:`ACTIVE_BATCH` at a time, the targets all at once."""
+        Constraint points go in batches of up to :data:`ACTIVE_BATCH`, the targets all at once."""
         Z = z.reshape(self.nb, self.d, order="F")
         offset = 0
-        for (*_, f), base, S, m in zip(self._groups, self._base, self._S, (self._n_points, self.n_targets)):
-            lam = lam_g[offset : offset + f.inputs[-1].shape[0] * len(S)].reshape(len(S), -1)
+        for g, ((_, _, *seconds), base, S) in enumerate(zip(self._groups, self._base, self._S)):
+            lam = lam_g[offset : offset + seconds[0].inputs[-1].shape[0] * len(S)].reshape(len(S), -1)
             offset += lam.size
             # only points with a multiplier contribute (the active ones; never the padding)
-            active = np.flatnonzero(np.any(lam[:m] != 0, axis=1))
-            batch = f.inputs[0].shape[1]
-            for first in range(0, len(active), batch):
-                k = active[first : first + batch]
+            active = np.flatnonzero(np.any(lam[: (self._n_points, self.n_targets)[g]] != 0, axis=1))
+            while len(active):
+                # the largest batch the points left fill, else the smallest (the targets' one)
+                f = next((f for f in seconds if f.inputs[0].shape[1] <= len(active)), seconds[-1])
+                k, active = active[: f.inputs[0].shape[1]], active[f.inputs[0].shape[1] :]
                 f.inputs[0][:, : len(k)] = (base[k] + (S[k] @ Z).reshape(len(k), -1)).T
-                if m == self._n_points:
+                if g == 0:
                     f.inputs[1][0, : len(k)] = self._t[k]
                 f.inputs[-1][:] = 0.0
                 f.inputs[-1][:, : len(k)] = lam[k].T
