@@ -462,6 +462,29 @@ def test_sqp_iterates_that_return_to_an_earlier_one_stop_as_a_cycle_and_convergi
     assert not any(stops([[(-0.5) ** k, 0] for k in range(25)]))
 
 
+def test_sqp_stops_after_two_line_searches_that_ran_out_of_trials_and_not_after_one(line3d):
+    from cdmp.solvers.exact._oracle import STALLS
+
+    planner = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])))
+    planner._nlps.use(64)
+    planner._nlps.set_points(Task(planner.problem, planner.R, planner.coarse, planner.samples_per_tau), planner.coarse, 1.0)
+    oracle = planner._nlps.oracle
+    z = np.zeros(line3d.weights.size)
+
+    def stops(searches):  # line searches of so many evaluations of g, each then its iteration's callback
+        out = []
+        for k, trials in enumerate(searches):
+            for _ in range(trials):
+                oracle.values(z)
+            out.append(oracle._stop(z + k))  # distinct iterates: no cycle
+        return out
+
+    oracle.start(np.inf, trials=3)
+    assert STALLS == 2 and stops([1, 3, 1, 2, 1, 3]) == [False] * 5 + [True] and oracle.stopped == "stall"
+    # a solver without a limit on its line search (IPOPT) is never stopped by it
+    oracle.start(np.inf)
+    assert not any(stops([20] * 5))
+
 # ------------------------------------------------------------------ screened dense checks
 
 

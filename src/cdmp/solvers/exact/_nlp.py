@@ -81,8 +81,9 @@ NLP_SOLVERS = {
 """NLP solvers the exact method can use: name -> (CasADi plugin, options, extra warm-start options)."""
 LEFT_BOX = SolverStatus(Outcome.LEFT_BOX, "an SQP step left the bounds on zeta (its QP was infeasible)")
 CYCLES = SolverStatus(Outcome.ITERATION_LIMIT, "the SQP's iterates cycle")
+STALLED = SolverStatus(Outcome.ITERATION_LIMIT, "the SQP's line searches found no decrease")
 """What the iteration callback's stop means unless time ran out: :class:`_Oracle` stops SQP once an
-iterate leaves the box, or once the iterates cycle."""
+iterate leaves the box, once the iterates cycle, or once its line searches fail repeatedly."""
 
 
 def point_function(problem, h_function=None):
@@ -426,7 +427,7 @@ class NLPs:
         if warm:
             args["lam_g0"] = lam0
         solver = self.solver(name, warm and bool(NLP_SOLVERS[name][2]))
-        oracle.start(self.deadline)
+        oracle.start(self.deadline, NLP_SOLVERS[name][1].get("max_iter_ls", np.inf))
         sol = solver(**args)
         Z = np.asarray(sol["x"]).reshape(Z0.shape, order="F")
         try:
@@ -434,6 +435,6 @@ class NLPs:
         except RuntimeError:  # CasADi leaves the status unset when sqpmethod's QP fails
             stats = {"return_status": "QP_failed"}
         lam = np.asarray(sol["lam_g"]).ravel()
-        stop = {"time": self.time_out, "box": LEFT_BOX, "cycle": CYCLES}.get(oracle.stopped)
+        stop = {"time": self.time_out, "box": LEFT_BOX, "cycle": CYCLES, "stall": STALLED}.get(oracle.stopped)
         status = stop if oracle.stopped == "time" else status_of(stats, stop)
         return Z, lam, status, int(stats.get("iter_count", 0))

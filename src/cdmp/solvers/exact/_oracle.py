@@ -25,6 +25,11 @@ CYCLE_WINDOW = 4
 CYCLE_TOL = 1e-3
 """An iterate within this fraction of the largest step of :data:`CYCLE_WINDOW` recent ones of
 an earlier iterate closes a cycle."""
+STALLS = 2
+"""Line searches that may run out of trials (every one of the SQP's ``max_iter_ls``) in one NLP
+solve before it is stopped (:meth:`_Oracle._stop`): the step the QP proposes then decreases no
+merit, and the solve drifts in steps the line search shortens to nothing until its iteration
+limit."""
 NEGLIGIBLE = np.finfo(float).eps ** 2
 """Entries of the points' second derivatives and of the Lagrangian's Hessian below this fraction
 of the largest are set to zero (:func:`_flushed`): the smooth minimum's underflowing weights leave
@@ -83,8 +88,11 @@ class _Oracle:
         # the NLP solvers' iterations, stopped once time.perf_counter() passes the deadline, and
         # SQP's once an iterate leaves the box on zeta: sqpmethod takes the step of a QP that was
         # infeasible (DAQP does not say so) and wanders off by 1e7; and once the iterates cycle
-        # (:meth:`_cycles`). ``stopped`` says why; :meth:`start` readies a new solve
+        # (:meth:`_cycles`); and once :data:`STALLS` line searches used ``trials`` evaluations of
+        # ``g`` each (the values between two iterations are the line search's trials).
+        # ``stopped`` says why; :meth:`start` readies a new solve
         self.bound, self.deadline, self.stopped, self._iterates = np.inf, np.inf, None, []
+        self.trials, self._tried, self._stalls = np.inf, 0, 0
         self.stop = _Callback("cdmp_stop", [x, one, g, x, g, p], [one], lambda z, *_: [float(self._stop(z))])
         self._functions = {}
 
@@ -95,11 +103,16 @@ class _Oracle:
             self.stopped = "box"
         elif self._cycles(z):
             self.stopped = "cycle"
+        self._stalls += self._tried >= self.trials
+        self._tried = 0
+        if self.stopped is None and self._stalls >= STALLS:
+            self.stopped = "stall"
         return self.stopped is not None
 
-    def start(self, deadline):
-        """Ready the callbacks for a new NLP solve that must end by ``deadline``."""
-        self.deadline, self.stopped = deadline, None
+    def start(self, deadline, trials=np.inf):
+        """Ready the callbacks for a new NLP solve that must end by ``deadline``, by a solver whose
+        line search tries ``trials`` steps at most."""
+        self.deadline, self.stopped, self.trials, self._tried, self._stalls = deadline, None, trials, 0, 0
         self._iterates.clear()
 
     def _cycles(self, z):
@@ -219,6 +232,7 @@ class _Oracle:
 
     def values(self, z):
         """``g`` at ``z = vec(zeta)``; shape (n_g,)."""
+        self._tried += 1
         c0, A = self._rows
         return np.concatenate([c.T.ravel() for (c,) in self._evaluate(z, 0)] + [c0 + A @ z])
 
