@@ -136,7 +136,10 @@ class Task:
         ``h`` is screened (:func:`~cdmp.screen.screen`): exact wherever it is below ``level``
         (default ``delta / 2``, where its margin is negative), a lower bound of at least
         ``level`` elsewhere. So are the margins of ``h``: the violated points and their values
-        are those of ``h`` evaluated everywhere."""
+        are those of ``h`` evaluated everywhere. The nominal motion's are :attr:`nominal_check`
+        (exact below ``2 delta``, so below ``delta / 2`` too), found once."""
+        if level is None and not np.any(Z):
+            return self.nominal_check
         pr, R = self.problem, self.R
         y_nom, v_nom, a_nom = self.nominal
 

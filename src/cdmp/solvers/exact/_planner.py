@@ -214,7 +214,7 @@ class Planner:
         m_nominal = task.nominal_margins.min()
         if m_nominal >= 0:
             return True
-        return task.margins(Z_previous)[0].min() < m_nominal and not task.blocked
+        return not task.blocked and task.margins(Z_previous)[0].min() < m_nominal
 
     def _task(self, goal, start, safe_set):
         """The problem of this solve: the planner's, or the same for a new goal, start or safe set
