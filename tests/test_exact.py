@@ -18,6 +18,7 @@ from cdmp.scenario import load_scenario
 from cdmp.solvers import Outcome
 from cdmp.solvers.exact import Planner, _exchange
 from cdmp.solvers.exact._exchange import Task, violated_points
+from cdmp.solvers.exact._nlp import capacity
 from cdmp.solvers.shared import path_is_blocked
 
 EXPERIMENTS = Path(cdmp.__file__).resolve().parent / "experiments"
@@ -303,6 +304,23 @@ def test_the_nlp_imposes_the_per_axis_bounds_of_the_motion_where_they_may_bind(l
     rows = nlps.oracle.values(Z.ravel(order="F"))[-nlps.row_capacity :][: len(nlps.rows)]
     assert np.allclose(rows, [margin(key, Z) for key in nlps.rows], rtol=0, atol=1e-12)
 
+
+def test_bounds_that_come_near_ask_for_another_solve_only_if_the_motion_breaks_them(line3d):
+    problem = Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)]))
+    free = Planner(problem)
+    task = Task(problem, free.R, free.coarse, free.samples_per_tau)
+    # speed bounds 1.25 times the nominal motion's peak speed: near (margins below LIMIT_REACH)
+    # at the fastest points, broken nowhere
+    peak = np.maximum(1.25 * np.abs(task.nominal[1]).max(axis=0), 0.1)
+    problem = Problem(line3d, problem.safe_set, limits=Limits(max_speed=peak))
+    planner = Planner(problem)
+    task = Task(problem, planner.R, planner.coarse, planner.samples_per_tau)
+    nlps, idx, Z0 = planner._nlps, planner.coarse.tolist(), np.zeros_like(line3d.weights)
+    nlps.use(capacity(len(idx)))
+    assert not nlps.widen(task, Z0, idx) and nlps.rows  # imposed, but the motion meets them
+    # the motion with its forcing doubled (zeta = -w) breaks them
+    nlps.reset_limits()
+    assert nlps.widen(task, -line3d.weights, idx)
 
 def test_each_solve_uses_the_nlp_sized_for_its_points_and_keeps_the_others(line3d):
     # IPOPT keeps unused slots in its KKT system: a plan on 33 points in 112 slots took 40 ms per

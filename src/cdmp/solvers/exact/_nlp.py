@@ -285,9 +285,14 @@ class NLPs:
         """Impose, besides the terms and bounds imposed, the terms within :data:`TERM_REACH`
         along the motion with weights ``w - Z`` (on every :data:`TERM_STRIDE`-th grid time of
         ``task``) and the per-axis bounds within :data:`LIMIT_REACH` at the grid indices ``idx``
-        (:meth:`impose_limits`); whether there were any. The NLP in use is rebuilt with them (its
-        number of points stays)."""
-        grown = self.impose_limits(task, idx, Z)
+        (:meth:`impose_limits`); whether the NLP must be solved again with them: if any term
+        was added, or a bound that the motion breaks. A motion that meets the new bounds solves
+        the NLP with them too (it solved one with fewer constraints), and they stay imposed. The
+        NLP in use is rebuilt with new terms (its number of points stays)."""
+        before = len(self.rows)
+        self.impose_limits(task, idx, Z)
+        c0, A = self._row_data(task, list(self.rows)[before:])
+        grown = bool(np.any(c0 + A @ Z.ravel(order="F") < 0))
         if self.kept is not None:
             R, rows = task.R, slice(None, None, TERM_STRIDE)
             y = task.nominal[0][rows] - R.Phi[rows] @ Z
@@ -324,13 +329,15 @@ class NLPs:
                 )
         return len(self.rows) > before
 
-    def _row_data(self, task):
-        """The imposed per-axis bounds as ``c0 + A vec(zeta) >= 0``: ``c0`` (row_capacity,) and
-        ``A`` (row_capacity, n_basis d), zero in the rows that pad."""
+    def _row_data(self, task, keys=None):
+        """The per-axis bounds ``keys`` (default: every one imposed, padded to ``row_capacity``
+        with zero rows) as ``c0 + A vec(zeta) >= 0``: ``c0`` (n_rows,) and ``A`` (n_rows,
+        n_basis d)."""
         nb, d = self.problem.dmp.n_basis, self.problem.dmp.n_dims
-        c0, A = np.zeros(self.row_capacity), np.zeros((self.row_capacity, nb * d))
-        if self.rows:
-            i, k, j, sign = np.array(list(self.rows)).T
+        keys, n_rows = (list(self.rows), self.row_capacity) if keys is None else (keys, len(keys))
+        c0, A = np.zeros(n_rows), np.zeros((n_rows, nb * d))
+        if keys:
+            i, k, j, sign = np.array(keys).T
             R, r = task.R, np.arange(len(i))
             for kk, (order, b) in enumerate(self._axis_bounds):
                 m = r[k == kk]
