@@ -114,6 +114,21 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     sqp_jac = oracle.functions("sqpmethod")["jac_fg"](z, [])
     assert np.allclose(np.asarray(sqp_jac[3]), J) and np.allclose(np.asarray(sqp_jac[1]).ravel(), 2 * z)
     assert np.linalg.eigvalsh(oracle.hessian(z, np.array([1.0]), 50 * lam)).min() >= 0.1 - 1e-9
+    # the floor raises the eigenvalues below it to it and keeps the others and the eigenvectors,
+    # with multipliers at every point and at one point only (its curvature in a smaller span)
+    def alone(k):  # the multipliers of point k only
+        m = np.zeros_like(lam)
+        m[k * oracle.n_c : (k + 1) * oracle.n_c] = lam[k * oracle.n_c : (k + 1) * oracle.n_c]
+        return m
+
+    lowest = [np.linalg.eigvalsh(oracle.hessian(z, np.array([0.0]), alone(k), 0.0)).min() for k in range(len(idx))]
+    k = int(np.argmin(lowest))
+    assert lowest[k] < 0
+    for multipliers in (50 * lam, 10 / -lowest[k] * alone(k)):
+        ev, V = np.linalg.eigh(oracle.hessian(z, np.array([1.0]), multipliers, floor=0.0))
+        assert ev.min() < 0.1
+        floored = oracle.hessian(z, np.array([1.0]), multipliers)
+        assert np.abs(floored - (V * np.maximum(ev, 0.1)) @ V.T).max() <= 1e-12 * np.abs(ev).max()
 
 
 def test_hessian_entries_negligible_against_its_largest_are_set_to_zero_and_no_others():

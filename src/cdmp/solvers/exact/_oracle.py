@@ -256,26 +256,52 @@ class _Oracle:
         shape (n_z, n_z)."""
         d, nb = self.d, self.nb
         n = d * nb
-        H = np.zeros((d, nb, d, nb))
+        H, rows = np.zeros((d, nb, d, nb)), []
         # H[j b, l c] = sum_k sum_xy S[k, x, b] W[k, x, j, y, l] S[k, y, c], in two products
         for W, S in self._second_derivatives(z, lam_g):
             k, blocks = S.shape[:2]
             A = np.matmul(W.reshape(k, blocks * d * d, blocks), S)  # (k, (x, j, l), c)
             A = A.reshape(k * blocks, d * d * nb)
-            H += (S.reshape(k * blocks, nb).T @ A).reshape(nb, d, d, nb).transpose(1, 0, 2, 3)
+            rows.append(S.reshape(k * blocks, nb))
+            H += (rows[-1].T @ A).reshape(nb, d, d, nb).transpose(1, 0, 2, 3)
         H = _flushed(H.reshape(n, n))
         curvature = np.linalg.norm(H)  # of the constraints: a bound of their eigenvalues
-        H += 2 * float(lam_f[0]) * np.eye(n)
-        if not floor or curvature <= 2 * float(lam_f[0]) - floor:
+        objective = 2 * float(lam_f[0])
+        H += objective * np.eye(n)
+        if not floor or curvature <= objective - floor:
             return H
         # a QP needs a convex model: eigenvalues below the floor (the constraints' curvature
         # times large multipliers, far from a solution) are raised to it
+        if objective >= floor:
+            return H + _floor_in_span(H - objective * np.eye(n), np.vstack(rows), d, floor - objective)
         try:
             np.linalg.cholesky(H - floor * np.eye(n))
             return H
         except np.linalg.LinAlgError:
             lam, V = np.linalg.eigh(H)
             return (V * np.maximum(lam, floor)) @ V.T
+
+
+def _floor_in_span(C, rows, d, floor):
+    """What raises the eigenvalues of ``C`` (n, n), ``n = d n_basis``, to at least ``floor``
+    (a negative number) where they are lower; shape (n, n). ``C`` is the constraints' part of the
+    Hessian, ``sum_k U_k^T W_k U_k``: its columns and rows lie, per joint, in the span of the
+    sensitivity rows ``rows`` (m, n_basis) of the points with a multiplier, so its eigenvectors of
+    nonzero eigenvalue do too, and the eigenvalue problem is solved in that span only (an
+    eigenvalue of ``d r`` unknowns, ``r`` the rank of ``rows``: on an arm a few points carry a
+    multiplier, and ``r`` is about half of ``n_basis``). Elsewhere ``C`` is zero, above ``floor``."""
+    nb = rows.shape[1]
+    U, sv, _ = np.linalg.svd(rows.T, full_matrices=False)
+    Q = U[:, sv > sv[0] * nb * np.finfo(float).eps]  # (n_basis, r), orthonormal
+    r = Q.shape[1]
+    # M[j a, l c] = sum_bb' Q[b, a] C[j b, l b'] Q[b', c]
+    T = np.tensordot(C.reshape(d, nb, d, nb), Q, axes=([3], [0]))
+    M = np.einsum("ba,jblc->jalc", Q, T).reshape(d * r, d * r)
+    lam, V = np.linalg.eigh(M)
+    low = lam < floor
+    # the eigenvectors in the span, back in the coordinates of vec(zeta)
+    P = np.einsum("ba,jam->jbm", Q, V[:, low].reshape(d, r, -1)).reshape(d * nb, -1)
+    return (P * (floor - lam[low])) @ P.T
 
 
 def _flushed(a):
