@@ -210,11 +210,17 @@ class Planner:
         solution: if the nominal motion already meets every constraint (``zeta = 0`` is then the
         least perturbation there is), or if it is less violated than the previous solution and no
         obstacle blocks it (the previous solution can then lead a local solver to a much larger
-        perturbation than the nominal motion does)."""
+        perturbation than the nominal motion does). Only the previous solution's margins below
+        the nominal motion's decide, so its ``h`` is evaluated exactly only where it can be that
+        low (elsewhere the screen's bound is at least that level)."""
         m_nominal = task.nominal_margins.min()
         if m_nominal >= 0:
             return True
-        return not task.blocked and task.margins(Z_previous)[0].min() < m_nominal
+        if task.blocked:
+            return False
+        pr = task.problem
+        level = 0.5 * pr.delta + m_nominal * pr.h_scale  # where the margin of h is m_nominal
+        return task.margins(Z_previous, level=level)[0].min() < m_nominal
 
     def _task(self, goal, start, safe_set):
         """The problem of this solve: the planner's, or the same for a new goal, start or safe set
