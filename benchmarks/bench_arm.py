@@ -8,7 +8,8 @@ the pen's keep-out), and three reaches past boxes. Prints one row per scene: the
 the process (it also builds the CasADi functions of the robot and differentiates them), the
 median of ``--repeats`` plans each by a new Planner (the functions kept) with its build / solve /
 certify parts, SQP iterations and CPU time, the median of the warm re-plans (four moves of 5 cm,
-each from the previous solution; wall and CPU time) and how many certified; with
+each from the previous solution; wall and CPU time), the slowest one's CPU time (a re-plan whose
+previous solution the SQP cannot repair tries the nominal motion next) and how many certified; with
 ``--collocation`` one collocation plan (n = 50) per scene and the ratio of its total to the exact
 plan's.
 
@@ -118,7 +119,7 @@ def main():
     args = parser.parse_args()
     head = (
         "| scene | status | min h mm | iterations | first ms | plan ms (build/solve/certify) | plan CPU ms "
-        "| re-plan ms | re-plan CPU ms | re-plans certified |"
+        "| re-plan ms | re-plan CPU ms | worst re-plan CPU ms | re-plans certified |"
     )
     if args.collocation:
         head += " collocation n=50 ms | ratio |"
@@ -146,7 +147,7 @@ def main():
         row = (
             f"| {name} | {first.status} | {1e3 * first.certificate.min_h:.1f} | {iterations} | "
             f"{1e3 * first_s:.0f} | {1e3 * total:.0f} ({parts}) | {1e3 * np.median(cpu):.0f} | {1e3 * replan:.0f} | "
-            f"{1e3 * np.median(replan_cpu):.0f} | {certified} / {len(moves)} |"
+            f"{1e3 * np.median(replan_cpu):.0f} | {1e3 * max(replan_cpu):.0f} | {certified} / {len(moves)} |"
         )
         if args.collocation:
             colloc = solve(pr, method="collocation", n_points=50)
