@@ -124,11 +124,12 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     lowest = [np.linalg.eigvalsh(oracle.hessian(z, np.array([0.0]), alone(k), 0.0)).min() for k in range(len(idx))]
     k = int(np.argmin(lowest))
     assert lowest[k] < 0
-    for multipliers in (50 * lam, 10 / -lowest[k] * alone(k)):
-        ev, V = np.linalg.eigh(oracle.hessian(z, np.array([1.0]), multipliers, floor=0.0))
+    # (and without the objective's curvature, where the floor raises the whole space)
+    for lam_f, multipliers in ((1.0, 50 * lam), (1.0, 10 / -lowest[k] * alone(k)), (0.0, alone(k))):
+        ev, V = np.linalg.eigh(oracle.hessian(z, np.array([lam_f]), multipliers, floor=0.0))
         assert ev.min() < 0.1
-        floored = oracle.hessian(z, np.array([1.0]), multipliers)
-        assert np.abs(floored - (V * np.maximum(ev, 0.1)) @ V.T).max() <= 1e-12 * np.abs(ev).max()
+        floored = oracle.hessian(z, np.array([lam_f]), multipliers)
+        assert np.abs(floored - (V * np.maximum(ev, 0.1)) @ V.T).max() <= 1e-12 * max(1.0, np.abs(ev).max())
 
 
 def test_hessian_entries_negligible_against_its_largest_are_set_to_zero_and_no_others():

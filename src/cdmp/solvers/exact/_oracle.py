@@ -272,24 +272,17 @@ class _Oracle:
             return H
         # a QP needs a convex model: eigenvalues below the floor (the constraints' curvature
         # times large multipliers, far from a solution) are raised to it
-        if objective >= floor:
-            return H + _floor_in_span(H - objective * np.eye(n), np.vstack(rows), d, floor - objective)
-        try:
-            np.linalg.cholesky(H - floor * np.eye(n))
-            return H
-        except np.linalg.LinAlgError:
-            lam, V = np.linalg.eigh(H)
-            return (V * np.maximum(lam, floor)) @ V.T
+        return H + _floor_in_span(H - objective * np.eye(n), np.vstack(rows), d, floor - objective)
 
 
 def _floor_in_span(C, rows, d, floor):
     """What raises the eigenvalues of ``C`` (n, n), ``n = d n_basis``, to at least ``floor``
-    (a negative number) where they are lower; shape (n, n). ``C`` is the constraints' part of the
-    Hessian, ``sum_k U_k^T W_k U_k``: its columns and rows lie, per joint, in the span of the
-    sensitivity rows ``rows`` (m, n_basis) of the points with a multiplier, so its eigenvectors of
-    nonzero eigenvalue do too, and the eigenvalue problem is solved in that span only (an
-    eigenvalue of ``d r`` unknowns, ``r`` the rank of ``rows``: on an arm a few points carry a
-    multiplier, and ``r`` is about half of ``n_basis``). Elsewhere ``C`` is zero, above ``floor``."""
+    where they are lower; shape (n, n). ``C`` is the constraints' part of the Hessian, ``sum_k
+    U_k^T W_k U_k``: its columns and rows lie, per joint, in the span of the sensitivity rows
+    ``rows`` (m, n_basis) of the points with a multiplier, so its eigenvectors of nonzero
+    eigenvalue do too, and the eigenvalue problem is solved in that span only (``d r`` unknowns,
+    ``r`` the rank of ``rows``: on an arm a few points carry a multiplier, and ``r`` is about half
+    of ``n_basis``). Elsewhere ``C`` is zero: raised too if ``floor`` is positive."""
     nb = rows.shape[1]
     U, sv, _ = np.linalg.svd(rows.T, full_matrices=False)
     Q = U[:, sv > sv[0] * nb * np.finfo(float).eps]  # (n_basis, r), orthonormal
@@ -301,7 +294,11 @@ def _floor_in_span(C, rows, d, floor):
     low = lam < floor
     # the eigenvectors in the span, back in the coordinates of vec(zeta)
     P = np.einsum("ba,jam->jbm", Q, V[:, low].reshape(d, r, -1)).reshape(d * nb, -1)
-    return (P * (floor - lam[low])) @ P.T
+    raised = (P * (floor - lam[low])) @ P.T
+    if floor > 0:
+        span = np.kron(np.eye(d), Q)  # (n, d r): the span, in the coordinates of vec(zeta)
+        raised += floor * (np.eye(d * nb) - span @ span.T)
+    return raised
 
 
 def _flushed(a):
