@@ -18,6 +18,7 @@ from cdmp.scenario import load_scenario
 from cdmp.solvers import Outcome
 from cdmp.solvers.exact import Planner, _exchange
 from cdmp.solvers.exact._exchange import Task, violated_points
+from cdmp.solvers.exact._nlp import capacity
 from cdmp.solvers.shared import path_is_blocked
 
 EXPERIMENTS = Path(cdmp.__file__).resolve().parent / "experiments"
@@ -113,6 +114,22 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     sqp_jac = oracle.functions("sqpmethod")["jac_fg"](z, [])
     assert np.allclose(np.asarray(sqp_jac[3]), J) and np.allclose(np.asarray(sqp_jac[1]).ravel(), 2 * z)
     assert np.linalg.eigvalsh(oracle.hessian(z, np.array([1.0]), 50 * lam)).min() >= 0.1 - 1e-9
+    # the floor raises the eigenvalues below it to it and keeps the others and the eigenvectors,
+    # with multipliers at every point and at one point only (its curvature in a smaller span)
+    def alone(k):  # the multipliers of point k only
+        m = np.zeros_like(lam)
+        m[k * oracle.n_c : (k + 1) * oracle.n_c] = lam[k * oracle.n_c : (k + 1) * oracle.n_c]
+        return m
+
+    lowest = [np.linalg.eigvalsh(oracle.hessian(z, np.array([0.0]), alone(k), 0.0)).min() for k in range(len(idx))]
+    k = int(np.argmin(lowest))
+    assert lowest[k] < 0
+    # (and without the objective's curvature, where the floor raises the whole space)
+    for lam_f, multipliers in ((1.0, 50 * lam), (1.0, 10 / -lowest[k] * alone(k)), (0.0, alone(k))):
+        ev, V = np.linalg.eigh(oracle.hessian(z, np.array([lam_f]), multipliers, floor=0.0))
+        assert ev.min() < 0.1
+        floored = oracle.hessian(z, np.array([lam_f]), multipliers)
+        assert np.abs(floored - (V * np.maximum(ev, 0.1)) @ V.T).max() <= 1e-12 * max(1.0, np.abs(ev).max())
 
 
 def test_hessian_entries_negligible_against_its_largest_are_set_to_zero_and_no_others():
@@ -304,6 +321,23 @@ def test_the_nlp_imposes_the_per_axis_bounds_of_the_motion_where_they_may_bind(l
     assert np.allclose(rows, [margin(key, Z) for key in nlps.rows], rtol=0, atol=1e-12)
 
 
+def test_bounds_that_come_near_ask_for_another_solve_only_if_the_motion_breaks_them(line3d):
+    problem = Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)]))
+    free = Planner(problem)
+    task = Task(problem, free.R, free.coarse, free.samples_per_tau)
+    # speed bounds 1.25 times the nominal motion's peak speed: near (margins below LIMIT_REACH)
+    # at the fastest points, broken nowhere
+    peak = np.maximum(1.25 * np.abs(task.nominal[1]).max(axis=0), 0.1)
+    problem = Problem(line3d, problem.safe_set, limits=Limits(max_speed=peak))
+    planner = Planner(problem)
+    task = Task(problem, planner.R, planner.coarse, planner.samples_per_tau)
+    nlps, idx, Z0 = planner._nlps, planner.coarse.tolist(), np.zeros_like(line3d.weights)
+    nlps.use(capacity(len(idx)))
+    assert not nlps.widen(task, Z0, idx) and nlps.rows  # imposed, but the motion meets them
+    # the motion with its forcing doubled (zeta = -w) breaks them
+    nlps.reset_limits()
+    assert nlps.widen(task, -line3d.weights, idx)
+
 def test_each_solve_uses_the_nlp_sized_for_its_points_and_keeps_the_others(line3d):
     # IPOPT keeps unused slots in its KKT system: a plan on 33 points in 112 slots took 40 ms per
     # iteration, 7 ms in 48, so a planner must not keep solving in the largest NLP it has built
@@ -461,6 +495,29 @@ def test_sqp_iterates_that_return_to_an_earlier_one_stop_as_a_cycle_and_convergi
     # oscillating convergence towards 0: each iterate is nearer, none returns
     assert not any(stops([[(-0.5) ** k, 0] for k in range(25)]))
 
+
+def test_sqp_stops_after_two_line_searches_that_ran_out_of_trials_and_not_after_one(line3d):
+    from cdmp.solvers.exact._oracle import STALLS
+
+    planner = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])))
+    planner._nlps.use(64)
+    planner._nlps.set_points(Task(planner.problem, planner.R, planner.coarse, planner.samples_per_tau), planner.coarse, 1.0)
+    oracle = planner._nlps.oracle
+    z = np.zeros(line3d.weights.size)
+
+    def stops(searches):  # line searches of so many evaluations of g, each then its iteration's callback
+        out = []
+        for k, trials in enumerate(searches):
+            for _ in range(trials):
+                oracle.values(z)
+            out.append(oracle._stop(z + k))  # distinct iterates: no cycle
+        return out
+
+    oracle.start(np.inf, trials=3)
+    assert STALLS == 2 and stops([1, 3, 1, 2, 1, 3]) == [False] * 5 + [True] and oracle.stopped == "stall"
+    # a solver without a limit on its line search (IPOPT) is never stopped by it
+    oracle.start(np.inf)
+    assert not any(stops([20] * 5))
 
 # ------------------------------------------------------------------ screened dense checks
 

@@ -81,8 +81,9 @@ NLP_SOLVERS = {
 """NLP solvers the exact method can use: name -> (CasADi plugin, options, extra warm-start options)."""
 LEFT_BOX = SolverStatus(Outcome.LEFT_BOX, "an SQP step left the bounds on zeta (its QP was infeasible)")
 CYCLES = SolverStatus(Outcome.ITERATION_LIMIT, "the SQP's iterates cycle")
+STALLED = SolverStatus(Outcome.ITERATION_LIMIT, "the SQP's line searches found no decrease")
 """What the iteration callback's stop means unless time ran out: :class:`_Oracle` stops SQP once an
-iterate leaves the box, or once the iterates cycle."""
+iterate leaves the box, once the iterates cycle, or once its line searches fail repeatedly."""
 
 
 def point_function(problem, h_function=None):
@@ -284,9 +285,14 @@ class NLPs:
         """Impose, besides the terms and bounds imposed, the terms within :data:`TERM_REACH`
         along the motion with weights ``w - Z`` (on every :data:`TERM_STRIDE`-th grid time of
         ``task``) and the per-axis bounds within :data:`LIMIT_REACH` at the grid indices ``idx``
-        (:meth:`impose_limits`); whether there were any. The NLP in use is rebuilt with them (its
-        number of points stays)."""
-        grown = self.impose_limits(task, idx, Z)
+        (:meth:`impose_limits`); whether the NLP must be solved again with them: if any term
+        was added, or a bound that the motion breaks. A motion that meets the new bounds solves
+        the NLP with them too (it solved one with fewer constraints), and they stay imposed. The
+        NLP in use is rebuilt with new terms (its number of points stays)."""
+        before = len(self.rows)
+        self.impose_limits(task, idx, Z)
+        c0, A = self._row_data(task, list(self.rows)[before:])
+        grown = bool(np.any(c0 + A @ Z.ravel(order="F") < 0))
         if self.kept is not None:
             R, rows = task.R, slice(None, None, TERM_STRIDE)
             y = task.nominal[0][rows] - R.Phi[rows] @ Z
@@ -323,13 +329,15 @@ class NLPs:
                 )
         return len(self.rows) > before
 
-    def _row_data(self, task):
-        """The imposed per-axis bounds as ``c0 + A vec(zeta) >= 0``: ``c0`` (row_capacity,) and
-        ``A`` (row_capacity, n_basis d), zero in the rows that pad."""
+    def _row_data(self, task, keys=None):
+        """The per-axis bounds ``keys`` (default: every one imposed, padded to ``row_capacity``
+        with zero rows) as ``c0 + A vec(zeta) >= 0``: ``c0`` (n_rows,) and ``A`` (n_rows,
+        n_basis d)."""
         nb, d = self.problem.dmp.n_basis, self.problem.dmp.n_dims
-        c0, A = np.zeros(self.row_capacity), np.zeros((self.row_capacity, nb * d))
-        if self.rows:
-            i, k, j, sign = np.array(list(self.rows)).T
+        keys, n_rows = (list(self.rows), self.row_capacity) if keys is None else (keys, len(keys))
+        c0, A = np.zeros(n_rows), np.zeros((n_rows, nb * d))
+        if keys:
+            i, k, j, sign = np.array(keys).T
             R, r = task.R, np.arange(len(i))
             for kk, (order, b) in enumerate(self._axis_bounds):
                 m = r[k == kk]
@@ -426,7 +434,7 @@ class NLPs:
         if warm:
             args["lam_g0"] = lam0
         solver = self.solver(name, warm and bool(NLP_SOLVERS[name][2]))
-        oracle.start(self.deadline)
+        oracle.start(self.deadline, NLP_SOLVERS[name][1].get("max_iter_ls", np.inf))
         sol = solver(**args)
         Z = np.asarray(sol["x"]).reshape(Z0.shape, order="F")
         try:
@@ -434,6 +442,6 @@ class NLPs:
         except RuntimeError:  # CasADi leaves the status unset when sqpmethod's QP fails
             stats = {"return_status": "QP_failed"}
         lam = np.asarray(sol["lam_g"]).ravel()
-        stop = {"time": self.time_out, "box": LEFT_BOX, "cycle": CYCLES}.get(oracle.stopped)
+        stop = {"time": self.time_out, "box": LEFT_BOX, "cycle": CYCLES, "stall": STALLED}.get(oracle.stopped)
         status = stop if oracle.stopped == "time" else status_of(stats, stop)
         return Z, lam, status, int(stats.get("iter_count", 0))

@@ -14,15 +14,22 @@ from .._casadi import _Buffered, _Callback
 HESSIAN_FLOOR = 0.1
 """Smallest eigenvalue of the Hessian model passed to the QP (the objective's own is 2)."""
 ACTIVE_BATCH = 8
-"""Constraint points whose second derivatives one evaluation computes. The Lagrangian's Hessian
-needs them only where a multiplier is nonzero, a few of the points, and they are costly where h
-goes through forward kinematics (an arm's joint-space h)."""
+"""Most constraint points whose second derivatives one evaluation computes. The Lagrangian's
+Hessian needs them only where a multiplier is nonzero, a few of the points, and they are costly
+where h goes through forward kinematics (an arm's joint-space h); so there are evaluations for
+every power of two up to it, and a batch is never padded (the cost is that of the points mapped,
+used or not)."""
 
 CYCLE_WINDOW = 4
 """Iterates an NLP solve remembers to see whether it cycles (:meth:`_Oracle._cycles`)."""
 CYCLE_TOL = 1e-3
 """An iterate within this fraction of the largest step of :data:`CYCLE_WINDOW` recent ones of
 an earlier iterate closes a cycle."""
+STALLS = 2
+"""Line searches that may run out of trials (every one of the SQP's ``max_iter_ls``) in one NLP
+solve before it is stopped (:meth:`_Oracle._stop`): the step the QP proposes then decreases no
+merit, and the solve drifts in steps the line search shortens to nothing until its iteration
+limit."""
 NEGLIGIBLE = np.finfo(float).eps ** 2
 """Entries of the points' second derivatives and of the Lagrangian's Hessian below this fraction
 of the largest are set to zero (:func:`_flushed`): the smooth minimum's underflowing weights leave
@@ -59,11 +66,14 @@ class _Oracle:
         self.n_c = point[0].size1_out(0)
         self.n_g = capacity * self.n_c + n_targets * target[0].size1_out(0) + n_rows
         self._rows = np.zeros(n_rows), np.zeros((n_rows, n_basis * n_dims))
+        # per group (points, targets): values and first derivatives at every point, then second
+        # derivatives in batches, largest first
+        batches = [1 << k for k in reversed(range(min(ACTIVE_BATCH, capacity).bit_length()))]
         self._groups = [
-            [_Buffered(f.map(m)) for f, m in zip(derived, (n, n, batch))]
-            for derived, n, batch in (
-                (point, capacity, min(ACTIVE_BATCH, capacity)),
-                (target, n_targets, n_targets),
+            [_Buffered(value.map(n)), _Buffered(first.map(n)), *(_Buffered(second.map(m)) for m in sizes)]
+            for (value, first, second), n, sizes in (
+                (point, capacity, batches),
+                (target, n_targets, [n_targets]),
             )
         ]
         n = n_basis * n_dims
@@ -78,8 +88,11 @@ class _Oracle:
         # the NLP solvers' iterations, stopped once time.perf_counter() passes the deadline, and
         # SQP's once an iterate leaves the box on zeta: sqpmethod takes the step of a QP that was
         # infeasible (DAQP does not say so) and wanders off by 1e7; and once the iterates cycle
-        # (:meth:`_cycles`). ``stopped`` says why; :meth:`start` readies a new solve
+        # (:meth:`_cycles`); and once :data:`STALLS` line searches used ``trials`` evaluations of
+        # ``g`` each (the values between two iterations are the line search's trials).
+        # ``stopped`` says why; :meth:`start` readies a new solve
         self.bound, self.deadline, self.stopped, self._iterates = np.inf, np.inf, None, []
+        self.trials, self._tried, self._stalls = np.inf, 0, 0
         self.stop = _Callback("cdmp_stop", [x, one, g, x, g, p], [one], lambda z, *_: [float(self._stop(z))])
         self._functions = {}
 
@@ -90,11 +103,16 @@ class _Oracle:
             self.stopped = "box"
         elif self._cycles(z):
             self.stopped = "cycle"
+        self._stalls += self._tried >= self.trials
+        self._tried = 0
+        if self.stopped is None and self._stalls >= STALLS:
+            self.stopped = "stall"
         return self.stopped is not None
 
-    def start(self, deadline):
-        """Ready the callbacks for a new NLP solve that must end by ``deadline``."""
-        self.deadline, self.stopped = deadline, None
+    def start(self, deadline, trials=np.inf):
+        """Ready the callbacks for a new NLP solve that must end by ``deadline``, by a solver whose
+        line search tries ``trials`` steps at most."""
+        self.deadline, self.stopped, self.trials, self._tried, self._stalls = deadline, None, trials, 0, 0
         self._iterates.clear()
 
     def _cycles(self, z):
@@ -192,19 +210,20 @@ class _Oracle:
         """The Hessians in ``u`` of ``lam . c`` where a multiplier is nonzero, in batches: per
         batch ``W`` (k, blocks, d, d, blocks), ``W[k, x, j, y, l] = sum_i lam_i d2c_i /
         du_(x, j) du_(y, l)`` at its point ``k``, and the points' rows of ``S`` (k, blocks, n_basis).
-        Constraint points go :data:`ACTIVE_BATCH` at a time, the targets all at once."""
+        Constraint points go in batches of up to :data:`ACTIVE_BATCH`, the targets all at once."""
         Z = z.reshape(self.nb, self.d, order="F")
         offset = 0
-        for (*_, f), base, S, m in zip(self._groups, self._base, self._S, (self._n_points, self.n_targets)):
-            lam = lam_g[offset : offset + f.inputs[-1].shape[0] * len(S)].reshape(len(S), -1)
+        for g, ((_, _, *seconds), base, S) in enumerate(zip(self._groups, self._base, self._S)):
+            lam = lam_g[offset : offset + seconds[0].inputs[-1].shape[0] * len(S)].reshape(len(S), -1)
             offset += lam.size
             # only points with a multiplier contribute (the active ones; never the padding)
-            active = np.flatnonzero(np.any(lam[:m] != 0, axis=1))
-            batch = f.inputs[0].shape[1]
-            for first in range(0, len(active), batch):
-                k = active[first : first + batch]
+            active = np.flatnonzero(np.any(lam[: (self._n_points, self.n_targets)[g]] != 0, axis=1))
+            while len(active):
+                # the largest batch the points left fill, else the smallest (the targets' one)
+                f = next((f for f in seconds if f.inputs[0].shape[1] <= len(active)), seconds[-1])
+                k, active = active[: f.inputs[0].shape[1]], active[f.inputs[0].shape[1] :]
                 f.inputs[0][:, : len(k)] = (base[k] + (S[k] @ Z).reshape(len(k), -1)).T
-                if m == self._n_points:
+                if g == 0:
                     f.inputs[1][0, : len(k)] = self._t[k]
                 f.inputs[-1][:] = 0.0
                 f.inputs[-1][:, : len(k)] = lam[k].T
@@ -213,6 +232,7 @@ class _Oracle:
 
     def values(self, z):
         """``g`` at ``z = vec(zeta)``; shape (n_g,)."""
+        self._tried += 1
         c0, A = self._rows
         return np.concatenate([c.T.ravel() for (c,) in self._evaluate(z, 0)] + [c0 + A @ z])
 
@@ -236,26 +256,49 @@ class _Oracle:
         shape (n_z, n_z)."""
         d, nb = self.d, self.nb
         n = d * nb
-        H = np.zeros((d, nb, d, nb))
+        H, rows = np.zeros((d, nb, d, nb)), []
         # H[j b, l c] = sum_k sum_xy S[k, x, b] W[k, x, j, y, l] S[k, y, c], in two products
         for W, S in self._second_derivatives(z, lam_g):
             k, blocks = S.shape[:2]
             A = np.matmul(W.reshape(k, blocks * d * d, blocks), S)  # (k, (x, j, l), c)
             A = A.reshape(k * blocks, d * d * nb)
-            H += (S.reshape(k * blocks, nb).T @ A).reshape(nb, d, d, nb).transpose(1, 0, 2, 3)
+            rows.append(S.reshape(k * blocks, nb))
+            H += (rows[-1].T @ A).reshape(nb, d, d, nb).transpose(1, 0, 2, 3)
         H = _flushed(H.reshape(n, n))
         curvature = np.linalg.norm(H)  # of the constraints: a bound of their eigenvalues
-        H += 2 * float(lam_f[0]) * np.eye(n)
-        if not floor or curvature <= 2 * float(lam_f[0]) - floor:
+        objective = 2 * float(lam_f[0])
+        H += objective * np.eye(n)
+        if not floor or curvature <= objective - floor:
             return H
         # a QP needs a convex model: eigenvalues below the floor (the constraints' curvature
         # times large multipliers, far from a solution) are raised to it
-        try:
-            np.linalg.cholesky(H - floor * np.eye(n))
-            return H
-        except np.linalg.LinAlgError:
-            lam, V = np.linalg.eigh(H)
-            return (V * np.maximum(lam, floor)) @ V.T
+        return H + _floor_in_span(H - objective * np.eye(n), np.vstack(rows), d, floor - objective)
+
+
+def _floor_in_span(C, rows, d, floor):
+    """What raises the eigenvalues of ``C`` (n, n), ``n = d n_basis``, to at least ``floor``
+    where they are lower; shape (n, n). ``C`` is the constraints' part of the Hessian, ``sum_k
+    U_k^T W_k U_k``: its columns and rows lie, per joint, in the span of the sensitivity rows
+    ``rows`` (m, n_basis) of the points with a multiplier, so its eigenvectors of nonzero
+    eigenvalue do too, and the eigenvalue problem is solved in that span only (``d r`` unknowns,
+    ``r`` the rank of ``rows``: on an arm a few points carry a multiplier, and ``r`` is about half
+    of ``n_basis``). Elsewhere ``C`` is zero: raised too if ``floor`` is positive."""
+    nb = rows.shape[1]
+    U, sv, _ = np.linalg.svd(rows.T, full_matrices=False)
+    Q = U[:, sv > sv[0] * nb * np.finfo(float).eps]  # (n_basis, r), orthonormal
+    r = Q.shape[1]
+    # M[j a, l c] = sum_bb' Q[b, a] C[j b, l b'] Q[b', c]
+    T = np.tensordot(C.reshape(d, nb, d, nb), Q, axes=([3], [0]))
+    M = np.einsum("ba,jblc->jalc", Q, T).reshape(d * r, d * r)
+    lam, V = np.linalg.eigh(M)
+    low = lam < floor
+    # the eigenvectors in the span, back in the coordinates of vec(zeta)
+    P = np.einsum("ba,jam->jbm", Q, V[:, low].reshape(d, r, -1)).reshape(d * nb, -1)
+    raised = (P * (floor - lam[low])) @ P.T
+    if floor > 0:
+        span = np.kron(np.eye(d), Q)  # (n, d r): the span, in the coordinates of vec(zeta)
+        raised += floor * (np.eye(d * nb) - span @ span.T)
+    return raised
 
 
 def _flushed(a):
