@@ -54,23 +54,22 @@ def responses(dmp, t_end, samples_per_tau):
 
     def rescaled():
         tau, span = dmp.tau, round(t_end / dmp.tau, 12)  # 3 tau / tau is not always 3.0
-        unit = Responses.from_stacked(
-            cached(
-                repr(key[:3] + key[4:6] + (span, samples_per_tau)).encode(),
-                lambda: dmp.with_task(tau=1.0).responses(span, samples_per_tau).stacked(),
-            )
+        stacked = cached(
+            repr(key[:3] + key[4:6] + (span, samples_per_tau)).encode(),
+            lambda: dmp.with_task(tau=1.0).responses(span, samples_per_tau).stacked(),
         )
-        return Responses(
-            t=tau * unit.t,
-            P=unit.P,
-            dP=unit.dP / tau,
-            ddP=unit.ddP / tau**2,
-            Phi=unit.Phi,
-            dPhi=unit.dPhi / tau,
-            ddPhi=unit.ddPhi / tau**2,
-        )
+        return _rescale(Responses.from_stacked(stacked), tau)
 
     return _RESPONSES.get(key, rescaled)
+
+
+def _rescale(unit, tau):
+    """The sensitivities ``unit`` of ``tau = 1`` for ``tau``: time times ``tau``, every derivative
+    divided by ``tau`` per order. In place: a new process's first arrays of this size cost a page
+    fault per page to fill, as many again as reading them did."""
+    for a, power in ((unit.t, -1), (unit.dP, 1), (unit.dPhi, 1), (unit.ddP, 2), (unit.ddPhi, 2)):
+        a /= tau**power
+    return unit
 
 
 class Task:
