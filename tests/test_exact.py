@@ -347,6 +347,7 @@ def test_a_solve_from_the_point_functions_read_back_from_disk_equals_one_that_ma
     # a new process: nothing in memory, the functions on disk
     monkeypatch.setattr(_nlp, "_SHARED", _nlp.RecentCache(8))
     monkeypatch.setattr(_oracle, "_DERIVED", _oracle.RecentCache(16))
+    monkeypatch.setattr(_nlp, "_KNOWN", _nlp.RecentCache(16))
     monkeypatch.setattr(_nlp, "point_function", None)  # reading back must not build them
     read = Planner(problem).solve()
     assert made.certified and read.certified

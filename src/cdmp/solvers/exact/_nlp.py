@@ -3,7 +3,6 @@ and NLPs with room for a number of constraint points, built on first use and kep
 
 from __future__ import annotations
 
-import functools
 import threading
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -138,6 +137,9 @@ def target_function(d):
 
 _CODE = ("shapes.py", "safe_set.py", "solvers/exact/_nlp.py", "solvers/exact/_oracle.py")
 """The modules that make the point function and its derivatives (their cache key on disk)."""
+_KNOWN = RecentCache(16)
+"""The point and target functions' derivatives read or made by this process, by their key on disk
+(:func:`_known`)."""
 
 
 def point_key(problem):
@@ -157,20 +159,15 @@ def structure_key(problem):
 
 def _known(key, build):
     """The :func:`differentiated` functions of the function ``build()`` makes, read from the cache
-    on disk under ``key`` (bytes) when a process made them before, else made and stored there."""
-
-    def make():
-        function = build()
-        return [function, *differentiated(function)]
-
-    function, *derived = cached_functions(key, make, _CODE)
-    return differentiated(function, derived)
+    on disk under ``key`` (bytes) when a process made them before, else made and stored there;
+    once per process. Only the derived ones are stored: the function itself would be read back
+    only to be serialized again as their key in memory (a quarter of the reading)."""
+    return _KNOWN.get(key, lambda: tuple(cached_functions(key, lambda: differentiated(build()), _CODE)))
 
 
-@functools.lru_cache(maxsize=4)
 def known_target_function(d):
     """The :func:`differentiated` functions of :func:`target_function`, like
-    :func:`known_point_function`; once per process."""
+    :func:`known_point_function`."""
     return _known(f"target {d}".encode(), lambda: target_function(d))
 
 
