@@ -43,11 +43,14 @@ def _numpy_openblas():
     functions), or ``None`` if this NumPy runs on another BLAS. Found by its file next to NumPy,
     which is cheaper than threadpoolctl's search of every loaded library."""
     import ctypes
-    import glob
     import os
 
     base = os.path.dirname(np.__file__)
-    for path in glob.glob(base + ".libs/*openblas*") + glob.glob(os.path.join(base, ".dylibs", "*openblas*")):
+    # listed rather than globbed: the first glob of a process imports fnmatch and compiles its
+    # patterns (0.5 ms)
+    folders = [base + ".libs", os.path.join(base, ".dylibs")]
+    found = [os.path.join(f, name) for f in folders if os.path.isdir(f) for name in sorted(os.listdir(f))]
+    for path in (p for p in found if "openblas" in os.path.basename(p)):
         lib = ctypes.CDLL(path)
         for prefix, suffix in (("scipy_openblas", "64_"), ("openblas", "64_"), ("openblas", "")):
             get = getattr(lib, f"{prefix}_get_num_threads{suffix}", None)
