@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -106,5 +107,29 @@ class Result:
         }
 
     def to_json(self, indent=None):
-        """JSON text of :meth:`to_dict`."""
-        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+        """JSON text of :meth:`to_dict`; with ``indent``, the objects are indented and every list
+        stays on one line."""
+        data = self.to_dict()
+        if indent is None:
+            return json.dumps(data, allow_nan=False)
+        # the indenting encoder is pure Python and put each of the trajectory's numbers on a line
+        # of its own; the lists are encoded by the C encoder instead and put in place of markers
+        lists = []
+
+        def mark(value):
+            if isinstance(value, dict):
+                return {k: mark(v) for k, v in value.items()}
+            if isinstance(value, list):
+                lists.append(json.dumps(value, allow_nan=False))
+                return f"\0{len(lists) - 1}"
+            return value
+
+        text = json.dumps(mark(data), indent=indent, allow_nan=False)
+        if text.count(_MARK) != len(lists):  # a string of the result's own holds the marker
+            return json.dumps(data, indent=indent, allow_nan=False)
+        return re.sub(rf'"{re.escape(_MARK)}(\d+)"', lambda m: lists[int(m.group(1))], text)
+
+
+_MARK = json.dumps("\0")[1:-1]
+"""How JSON writes the NUL character that starts the markers of :meth:`Result.to_json`."""
+
