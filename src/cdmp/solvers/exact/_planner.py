@@ -121,13 +121,14 @@ class Planner:
         # the first solve's reported time includes the planner's construction: so does its limit
         deadline = t_call + limit - (self.build_s if self._nlps.oracle is None else 0.0)
         self._nlps.deadline, self._nlps.time_out = deadline, time_limit_status(limit)
-        task = Task(self._task(goal, start, safe_set), self.R, self.coarse, self.samples_per_tau)
         build_s = 0.0
         if self._nlps.oracle is None:
             tb = time.perf_counter()
             self._nlps.use(capacity(len(self.coarse)))
             build_s = self.build_s + time.perf_counter() - tb
+        # the new task (its derived values, its nominal motion) is the solve's own work
         t_start = time.perf_counter()
+        task = Task(self._task(goal, start, safe_set), self.R, self.coarse, self.samples_per_tau)
         previous = self._warm if warm else None
         converged = set()  # the starts whose exchange loop converged
 
