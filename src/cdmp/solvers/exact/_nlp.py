@@ -238,11 +238,12 @@ class NLPs:
         The structure (dimension, safe-set shapes, which bounds are asked).
     nlp_solvers : tuple of str
         Names from :data:`NLP_SOLVERS`; the first one's solver is made with each NLP.
-    t, y : array, shape (n,) and (n, d), optional
-        The nominal motion, whose nearby terms the NLP imposes from the start.
+    responses : Responses, optional
+        Sensitivities on the dense grid: the terms near the nominal motion there are imposed
+        from the start.
     """
 
-    def __init__(self, problem, nlp_solvers, t=None, y=None):
+    def __init__(self, problem, nlp_solvers, responses=None):
         self.problem, self.nlp_solvers = problem, nlp_solvers
         self._axis_bounds = axis_bounds(problem)
         self.rows = {}
@@ -251,8 +252,10 @@ class NLPs:
         self.kept = None
         """World spheres and self pairs imposed (``kept`` of ``casadi_function``), or ``None``:
         every term (a safe set without terms to choose)."""
-        if hasattr(problem.safe_set, "terms_near") and y is not None:
-            self.kept = problem.safe_set.terms_near(y[::TERM_STRIDE], t[::TERM_STRIDE], TERM_REACH)
+        if hasattr(problem.safe_set, "terms_near") and responses is not None:
+            dmp, rows = problem.dmp, slice(None, None, TERM_STRIDE)
+            y = responses.motion(dmp.y0, dmp.goal, dmp.weights, rows=rows)[0]
+            self.kept = problem.safe_set.terms_near(y, responses.t[rows], TERM_REACH)
         self._target = known_target_function(problem.dmp.n_dims)
         self.capacity, self.row_capacity, self.oracle, self._current = 0, 0, None, None
         self._impose(self.kept)

@@ -83,10 +83,7 @@ class Planner:
         self.R = responses(problem.dmp, problem.t_end, self.samples_per_tau)
         # t = 0 is left out: the start state is fixed, so no zeta can change h or dh/dt there
         self.coarse = _spread(1, len(self.R.t) - 1, n_points)
-        dmp = problem.dmp
-        self._nlps = NLPs(
-            problem, self.nlp_solvers, self.R.t, self.R.motion(dmp.y0, dmp.goal, dmp.weights)[0]
-        )
+        self._nlps = NLPs(problem, self.nlp_solvers, self.R)
         self._loop = ExchangeLoop(self._nlps, max_rounds, max_iter_per_start)
         self._warm = None  # the Run of the last certified solve
         self.build_s = time.perf_counter() - t0
