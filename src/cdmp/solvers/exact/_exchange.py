@@ -67,7 +67,9 @@ def _rescale(unit, tau):
     """The sensitivities ``unit`` of ``tau = 1`` for ``tau``: time times ``tau``, every derivative
     divided by ``tau`` per order. In place: a new process's first arrays of this size cost a page
     fault per page to fill, as many again as reading them did."""
-    for a, power in ((unit.t, -1), (unit.dP, 1), (unit.dPhi, 1), (unit.ddP, 2), (unit.ddPhi, 2)):
+    t = unit.t
+    t *= tau
+    for a, power in ((unit.dP, 1), (unit.dPhi, 1), (unit.ddP, 2), (unit.ddPhi, 2)):
         a /= tau**power
     return unit
 
