@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._cache import RecentCache
 from ..certify import certify
 from ..result import Result
 from ..screen import first_stride, screen
@@ -33,6 +34,11 @@ costly the screening of the whole stretch rejects an amplitude for less."""
 LARGE_PROBLEM = 64
 """Entries of ``zeta`` from which the exact method runs BLAS on one thread through threadpoolctl,
 where NumPy's own OpenBLAS cannot be told directly (:func:`one_blas_thread`)."""
+_AMPLITUDES = np.geomspace(0.01, 3.0, 40)
+"""Amplitudes a detour tries, in units of the motion's size, smallest first."""
+_GRAMS = RecentCache(8)
+"""``(responses, A^T A)`` by the identity of the sensitivities (:func:`_gram`); each entry holds
+them, so no other object can take their identity while it is kept."""
 _BLAS = {}
 """Found on first use: NumPy's OpenBLAS functions (``"numpy"``, :func:`_numpy_openblas`) and
 threadpoolctl's controller (``"threadpoolctl"``)."""
@@ -342,6 +348,20 @@ def _smallest_clearings(safe, y, t, directions, amplitudes, level):
             left[i, j] = False
 
 
+def _gram(responses):
+    """``A^T A`` of the sensitivities ``A = Phi`` (n_basis, n_basis), regularised by ``1e-9`` of
+    its mean diagonal, kept (:data:`_GRAMS`): a planner's detours fit every direction with it,
+    and its product over the whole grid cost as much as the rest of a fit."""
+
+    def make():
+        A = responses.Phi
+        AtA = A.T @ A
+        AtA += 1e-9 * np.trace(AtA) / A.shape[1] * np.eye(A.shape[1])
+        return responses, AtA
+
+    return _GRAMS.get(id(responses), make)[1]
+
+
 def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
     """Initial guesses for ``zeta``: zero (the nominal motion), then detours, each made only when
     the one before has been taken (a solve usually needs the first one or two).
@@ -374,7 +394,7 @@ def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
         return
     y_nom, v_nom, j, a_idx, b_idx, grad = worst
     window = slice(a_idx, b_idx + 1)
-    amplitudes = problem.scale * np.geomspace(0.01, 3.0, 40)
+    amplitudes = problem.scale * _AMPLITUDES
     directions = np.asarray(_perpendicular_directions(v_nom[j], grad))
     clearing = _smallest_clearings(
         safe, y_nom[window], R.t[window], directions, amplitudes, 4 * problem.delta
@@ -384,10 +404,6 @@ def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
         return
     ramp = max(0.1 * dmp.tau, 0.5 * (R.t[b_idx] - R.t[a_idx]))
     b = _smooth_window(R.t, R.t[a_idx], R.t[b_idx], ramp)
-    A = R.Phi
-    AtA = A.T @ A
-    AtA += 1e-9 * np.trace(AtA) / A.shape[1] * np.eye(A.shape[1])
-    Atb = A.T @ b  # the fit of b(t) a u is (A^T A)^-1 A^T b times a u
-    fit = np.linalg.solve(AtA, Atb)
+    fit = np.linalg.solve(_gram(R), R.Phi.T @ b)  # the fit of b(t) a u is (A^T A)^-1 A^T b times a u
     for a, u in sorted(candidates, key=lambda c: c[0])[:max_detours]:
         yield -np.outer(fit, 1.2 * a * u)
