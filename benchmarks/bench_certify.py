@@ -51,7 +51,7 @@ def _row(path, problem, repeats):
     cert_s = cpu_median(
         lambda: certify(dmp, problem.safe_set, problem.t_end, goal_tolerance=problem.goal_tol), repeats
     )
-    task = Task(problem, planner.R, planner.coarse, planner.samples_per_tau)
+    task = Task(problem, planner.R, planner.coarse)
     check_s = cpu_median(lambda: task.margins(np.asarray(result.zeta)), repeats)
     evaluated = getattr(cert, "n_evaluated", cert.n_samples)
     return (

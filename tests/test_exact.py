@@ -13,6 +13,7 @@ from toy_robot import toy_arm
 
 import cdmp
 from cdmp import DMP, Box, Limits, Moving, Problem, SafeSet, Sphere, ViaPoint, solve
+from cdmp._interp import interpolate
 from cdmp.joint_safe_set import JointSafeSet
 from cdmp.scenario import load_scenario
 from cdmp.solvers import Outcome
@@ -81,7 +82,7 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     planner = Planner(Problem(line3d, safe, epsilon=0.1, limits=limits, via_points=vias))
     nlps = planner._nlps
     idx = planner.coarse
-    task = Task(planner.problem, planner.R, idx, planner.samples_per_tau)
+    task = Task(planner.problem, planner.R, idx)
     # every per-axis bound at every point, as the linear rows after the points' constraints
     assert nlps.impose_limits(task, idx, np.zeros_like(line3d.weights), reach=np.inf) == (limits != Limits())
     nlps.use(64)
@@ -217,6 +218,21 @@ def test_deviation_bound_and_via_point_hold(line3d):
     assert np.linalg.norm(y[k] - via.point) <= 0.01 * 1.01
 
 
+def test_a_via_point_is_imposed_where_its_requirement_judges_the_motion(line3d):
+    # Problem.violations interpolates the certificate's samples linearly at the via point's time,
+    # between grid times (0.2537 s is not one): the target row is that interpolation as a
+    # function of zeta
+    via = ViaPoint(t=0.2537, point=np.array([0.2, 0.05, 0.03]), tolerance=0.01)
+    problem = Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.0], 0.05)]), via_points=[via])
+    planner = Planner(problem)
+    target, goal = Task(problem, planner.R, planner.coarse).targets
+    zeta = np.random.default_rng(0).normal(size=line3d.weights.shape)
+    t, y, _, _ = line3d.with_task(weights=line3d.weights - zeta).rollout(samples_per_tau=1000)
+    at_via = target.y_nominal - target.phi @ zeta
+    assert np.abs(at_via - interpolate(via.t, t, y)[0]).max() <= 1e-12
+    assert np.abs(goal.y_nominal - goal.phi @ zeta - y[-1]).max() <= 1e-12
+
+
 def test_replanning_reuses_the_structure_and_warm_starts(line3d):
     safe = SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])
     planner = Planner(Problem(line3d, safe))
@@ -253,7 +269,7 @@ def test_a_previous_solution_the_fast_solver_cannot_repair_gets_the_robust_one_a
     # ran into the 10 s limit from it, and SQP from the nominal motion took 6 iterations
     planner = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])))
     assert planner.solve().certified
-    task = Task(planner.problem, planner.R, planner.coarse, planner.samples_per_tau)
+    task = Task(planner.problem, planner.R, planner.coarse)
     order = [(s.name, s.solver) for s in itertools.islice(planner._starts(task, planner._warm), 4)]
     assert not task.blocked and not planner._nominal_first(task, planner._warm.zeta)
     assert order == [
@@ -282,7 +298,7 @@ def test_the_nlp_imposes_the_per_axis_bounds_of_the_motion_where_they_may_bind(l
     limits = Limits(max_speed=[1.6, 0.5, 0.5], max_acceleration=[12.0, 12.0, 12.0])
     planner = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)]), limits=limits))
     nlps, R, idx = planner._nlps, planner.R, planner.coarse
-    task = Task(planner.problem, R, idx, planner.samples_per_tau)
+    task = Task(planner.problem, R, idx)
     Z0 = np.zeros_like(line3d.weights)
     assert nlps.impose_limits(task, idx, Z0)
     # the relative margin of every bound at every point along the nominal motion
@@ -475,12 +491,12 @@ def test_screened_dense_checks_find_the_points_and_values_of_h_evaluated_everywh
     planner = Planner(problem)
     rng = np.random.default_rng(0)
     for Z in (np.zeros_like(dmp.weights), rng.normal(0.0, 2.0, dmp.weights.shape)):
-        task = Task(problem, planner.R, planner.coarse, planner.samples_per_tau)
+        task = Task(problem, planner.R, planner.coarse)
         screened, h = task.margins(Z)
         with monkeypatch.context() as m:
             m.setattr(_exchange, "first_stride", lambda safe_set: 1)
             everywhere, h_all = task.margins(Z)
-            nominal = Task(problem, planner.R, planner.coarse, planner.samples_per_tau).nominal_check
+            nominal = Task(problem, planner.R, planner.coarse).nominal_check
         low = h_all < 0.5 * problem.delta
         assert low.any()  # the nominal motion passes through the obstacle
         np.testing.assert_array_equal(h[low], h_all[low])

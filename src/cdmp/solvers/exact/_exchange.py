@@ -11,6 +11,7 @@ from functools import cached_property
 import numpy as np
 
 from ..._cache import RecentCache, cached
+from ..._interp import interpolate
 from ...dmp import Responses
 from ...screen import first_stride, screen
 from .._status import Outcome, SolverStatus
@@ -86,26 +87,31 @@ class Task:
         Sensitivities on the dense grid.
     coarse : array of int
         Grid indices of the initial constraint points.
-    samples_per_tau : int
-        Density of the dense grid (for the sensitivities at the targets).
     """
 
-    def __init__(self, problem, R, coarse, samples_per_tau):
+    def __init__(self, problem, R, coarse):
         self.problem, self.R, self.coarse = problem, R, coarse
-        self._samples_per_tau = samples_per_tau
         dmp = problem.dmp
         self.nominal = R.motion(dmp.y0, dmp.goal, dmp.weights)
         """Nominal ``y, dy/dt, d2y/dt2`` on the grid, (n, d) each."""
 
     @cached_property
     def targets(self):
-        """The :class:`Target` data of every target (via points, then the goal)."""
-        dmp, out = self.problem.dmp, []
-        for via in targets(self.problem):
-            Rv = responses(dmp, via.t, self._samples_per_tau)
-            y_nom = Rv.motion(dmp.y0, dmp.goal, dmp.weights, rows=[-1])[0][0]
-            out.append(Target(y_nom, Rv.Phi[-1], np.concatenate([via.point, [_TIGHT * via.tolerance]])))
-        return out
+        """The :class:`Target` data of every target (via points, then the goal): the nominal
+        position and the sensitivities at its time, interpolated linearly between the grid's
+        samples, as :meth:`~cdmp.problem.Problem.violations` judges a via point on the
+        certificate's samples (the same times); the goal, at ``t_end``, is the grid's last row.
+        (Sensitivities integrated to each via point's own time cost a roll-out, and a file in the
+        cache on disk, per via point of every new scene.)"""
+        R, y_nom = self.R, self.nominal[0]
+        *vias, goal = targets(self.problem)
+        table = np.hstack([y_nom, R.Phi])  # (n, d + n_basis)
+        rows = [*interpolate([v.t for v in vias], R.t, table), table[-1]] if vias else [table[-1]]
+        d = y_nom.shape[1]
+        return [
+            Target(row[:d], row[d:], np.concatenate([via.point, [_TIGHT * via.tolerance]]))
+            for via, row in zip([*vias, goal], rows)
+        ]
 
     @cached_property
     def nominal_check(self):

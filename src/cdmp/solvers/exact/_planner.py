@@ -125,7 +125,7 @@ class Planner:
             build_s = self.build_s + time.perf_counter() - tb
         # the new task (its derived values, its nominal motion) is the solve's own work
         t_start = time.perf_counter()
-        task = Task(self._task(goal, start, safe_set), self.R, self.coarse, self.samples_per_tau)
+        task = Task(self._task(goal, start, safe_set), self.R, self.coarse)
         previous = self._warm if warm else None
         converged = set()  # the starts whose exchange loop converged
 
