@@ -105,12 +105,11 @@ class Task:
         cache on disk, per via point of every new scene.)"""
         R, y_nom = self.R, self.nominal[0]
         *vias, goal = targets(self.problem)
-        table = np.hstack([y_nom, R.Phi])  # (n, d + n_basis)
-        rows = [*interpolate([v.t for v in vias], R.t, table), table[-1]] if vias else [table[-1]]
-        d = y_nom.shape[1]
+        at = [v.t for v in vias]
+        rows = zip(interpolate(at, R.t, y_nom), interpolate(at, R.t, R.Phi)) if vias else []
         return [
-            Target(row[:d], row[d:], np.concatenate([via.point, [_TIGHT * via.tolerance]]))
-            for via, row in zip([*vias, goal], rows)
+            Target(y, phi, np.concatenate([via.point, [_TIGHT * via.tolerance]]))
+            for via, (y, phi) in zip([*vias, goal], [*rows, (y_nom[-1], R.Phi[-1])])
         ]
 
     @cached_property
