@@ -19,6 +19,7 @@ from cdmp.scenario import load_scenario
 from cdmp.solvers import Outcome
 from cdmp.solvers.exact import Planner, _exchange
 from cdmp.solvers.exact._exchange import Task, violated_points
+from cdmp.solvers.exact._planner import FALLBACK_STARTS
 from cdmp.solvers.shared import path_is_blocked
 
 EXPERIMENTS = Path(cdmp.__file__).resolve().parent / "experiments"
@@ -276,8 +277,22 @@ def test_a_previous_solution_the_fast_solver_cannot_repair_gets_the_robust_one_a
         ("previous", "sqpmethod"),
         ("nominal", "sqpmethod"),
         ("previous", "ipopt"),
-        ("nominal", "ipopt"),
+        ("detour 1", "sqpmethod"),
     ]
+
+
+def test_every_start_gets_the_robust_solver_after_the_next_start_and_only_the_first_three(line3d):
+    # a generated wall: IPOPT ran to its 100 iterations twice (1.1 s) from the detour SQP had
+    # cycled on, and SQP solved the next detour in 3 iterations
+    planner = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])))
+    task = Task(planner.problem, planner.R, planner.coarse)
+    order = [(s.name, s.solver) for s in planner._starts(task, None)]
+    fast = [name for name, solver in order if solver == "sqpmethod"]
+    robust = [name for name, solver in order if solver == "ipopt"]
+    assert fast[:2] == ["nominal", "detour 1"] and robust == fast[:FALLBACK_STARTS]
+    for name in robust:
+        after = fast[fast.index(name) + 1] if fast.index(name) + 1 < len(fast) else None
+        assert after is None or order.index((after, "sqpmethod")) < order.index((name, "ipopt"))
 
 
 def test_a_replan_derives_the_tightening_for_its_own_task_like_a_fresh_solve(line3d):

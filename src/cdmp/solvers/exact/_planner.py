@@ -160,8 +160,11 @@ class Planner:
         previous solution (the usual re-plan) first, unless the nominal motion is the better start
         for the new task (:meth:`_nominal_first`); then the nominal motion and the detours, the
         detours first if an obstacle blocks the nominal path. Each of the first
-        :data:`FALLBACK_STARTS` gets the fast solver, then the robust ones, before the next (the
-        previous solution's robust ones after the next start's fast one), unless the fast one
+        :data:`FALLBACK_STARTS` gets the fast solver, then the robust ones after the next start's
+        fast one: a start the fast solver cannot solve is a poor start for the robust one too (a
+        Gen3 re-plan from its previous solution: IPOPT ran into the 10 s limit, SQP from the
+        nominal motion took 6 iterations; generated walls: IPOPT ran to its 100 iterations twice
+        from a detour SQP had cycled on, SQP solved the next detour in 3). Not if the fast one
         converged from it (a name in ``converged`` when the generator resumes): the robust ones
         then find the same motion (the Panda drawing: SQP and IPOPT both ended at ``h = delta``,
         too thin to prove, IPOPT after 1.2 s more). An arm in joint space
@@ -195,11 +198,6 @@ class Planner:
             yield from deferred
             repair = k < FALLBACK_STARTS and s.name not in converged
             deferred = [Start(s.name, s.zeta, other) for other in fallbacks] if repair else []
-            # a previous solution the fast solver cannot repair is a poor start for the robust one
-            # too, so the next start goes first
-            if s.name != "previous":
-                yield from deferred
-                deferred = []
         yield from deferred
 
     @staticmethod
