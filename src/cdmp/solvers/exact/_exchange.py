@@ -11,6 +11,7 @@ from functools import cached_property
 import numpy as np
 
 from ..._cache import RecentCache, cached
+from ..._interp import interpolate
 from ...dmp import Responses
 from ...screen import first_stride, screen
 from .._status import Outcome, SolverStatus
@@ -54,23 +55,24 @@ def responses(dmp, t_end, samples_per_tau):
 
     def rescaled():
         tau, span = dmp.tau, round(t_end / dmp.tau, 12)  # 3 tau / tau is not always 3.0
-        unit = Responses.from_stacked(
-            cached(
-                repr(key[:3] + key[4:6] + (span, samples_per_tau)).encode(),
-                lambda: dmp.with_task(tau=1.0).responses(span, samples_per_tau).stacked(),
-            )
+        stacked = cached(
+            repr(key[:3] + key[4:6] + (span, samples_per_tau)).encode(),
+            lambda: dmp.with_task(tau=1.0).responses(span, samples_per_tau).stacked(),
         )
-        return Responses(
-            t=tau * unit.t,
-            P=unit.P,
-            dP=unit.dP / tau,
-            ddP=unit.ddP / tau**2,
-            Phi=unit.Phi,
-            dPhi=unit.dPhi / tau,
-            ddPhi=unit.ddPhi / tau**2,
-        )
+        return _rescale(Responses.from_stacked(stacked), tau)
 
     return _RESPONSES.get(key, rescaled)
+
+
+def _rescale(unit, tau):
+    """The sensitivities ``unit`` of ``tau = 1`` for ``tau``: time times ``tau``, every derivative
+    divided by ``tau`` per order. In place: a new process's first arrays of this size cost a page
+    fault per page to fill, as many again as reading them did."""
+    t = unit.t
+    t *= tau
+    for a, power in ((unit.dP, 1), (unit.dPhi, 1), (unit.ddP, 2), (unit.ddPhi, 2)):
+        a /= tau**power
+    return unit
 
 
 class Task:
@@ -85,26 +87,30 @@ class Task:
         Sensitivities on the dense grid.
     coarse : array of int
         Grid indices of the initial constraint points.
-    samples_per_tau : int
-        Density of the dense grid (for the sensitivities at the targets).
     """
 
-    def __init__(self, problem, R, coarse, samples_per_tau):
+    def __init__(self, problem, R, coarse):
         self.problem, self.R, self.coarse = problem, R, coarse
-        self._samples_per_tau = samples_per_tau
         dmp = problem.dmp
         self.nominal = R.motion(dmp.y0, dmp.goal, dmp.weights)
         """Nominal ``y, dy/dt, d2y/dt2`` on the grid, (n, d) each."""
 
     @cached_property
     def targets(self):
-        """The :class:`Target` data of every target (via points, then the goal)."""
-        dmp, out = self.problem.dmp, []
-        for via in targets(self.problem):
-            Rv = responses(dmp, via.t, self._samples_per_tau)
-            y_nom = Rv.motion(dmp.y0, dmp.goal, dmp.weights, rows=[-1])[0][0]
-            out.append(Target(y_nom, Rv.Phi[-1], np.concatenate([via.point, [_TIGHT * via.tolerance]])))
-        return out
+        """The :class:`Target` data of every target (via points, then the goal): the nominal
+        position and the sensitivities at its time, interpolated linearly between the grid's
+        samples, as :meth:`~cdmp.problem.Problem.violations` judges a via point on the
+        certificate's samples (the same times); the goal, at ``t_end``, is the grid's last row.
+        (Sensitivities integrated to each via point's own time cost a roll-out, and a file in the
+        cache on disk, per via point of every new scene.)"""
+        R, y_nom = self.R, self.nominal[0]
+        *vias, goal = targets(self.problem)
+        at = [v.t for v in vias]
+        rows = zip(interpolate(at, R.t, y_nom), interpolate(at, R.t, R.Phi)) if vias else []
+        return [
+            Target(y, phi, np.concatenate([via.point, [_TIGHT * via.tolerance]]))
+            for via, (y, phi) in zip([*vias, goal], [*rows, (y_nom[-1], R.Phi[-1])])
+        ]
 
     @cached_property
     def nominal_check(self):

@@ -3,7 +3,6 @@ and NLPs with room for a number of constraint points, built on first use and kep
 
 from __future__ import annotations
 
-import functools
 import threading
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -139,6 +138,9 @@ def target_function(d):
 
 _CODE = ("shapes.py", "safe_set.py", "solvers/exact/_nlp.py", "solvers/exact/_oracle.py")
 """The modules that make the point function and its derivatives (their cache key on disk)."""
+_KNOWN = RecentCache(16)
+"""The point and target functions' derivatives read or made by this process, by their key on disk
+(:func:`_known`)."""
 
 
 def point_key(problem):
@@ -158,20 +160,15 @@ def structure_key(problem):
 
 def _known(key, build):
     """The :func:`differentiated` functions of the function ``build()`` makes, read from the cache
-    on disk under ``key`` (bytes) when a process made them before, else made and stored there."""
-
-    def make():
-        function = build()
-        return [function, *differentiated(function)]
-
-    function, *derived = cached_functions(key, make, _CODE)
-    return differentiated(function, derived)
+    on disk under ``key`` (bytes) when a process made them before, else made and stored there;
+    once per process. Only the derived ones are stored: the function itself would be read back
+    only to be serialized again as their key in memory (a quarter of the reading)."""
+    return _KNOWN.get(key, lambda: tuple(cached_functions(key, lambda: differentiated(build()), _CODE)))
 
 
-@functools.lru_cache(maxsize=4)
 def known_target_function(d):
     """The :func:`differentiated` functions of :func:`target_function`, like
-    :func:`known_point_function`; once per process."""
+    :func:`known_point_function`."""
     return _known(f"target {d}".encode(), lambda: target_function(d))
 
 
@@ -242,11 +239,12 @@ class NLPs:
         The structure (dimension, safe-set shapes, which bounds are asked).
     nlp_solvers : tuple of str
         Names from :data:`NLP_SOLVERS`; the first one's solver is made with each NLP.
-    t, y : array, shape (n,) and (n, d), optional
-        The nominal motion, whose nearby terms the NLP imposes from the start.
+    responses : Responses, optional
+        Sensitivities on the dense grid: the terms near the nominal motion there are imposed
+        from the start.
     """
 
-    def __init__(self, problem, nlp_solvers, t=None, y=None):
+    def __init__(self, problem, nlp_solvers, responses=None):
         self.problem, self.nlp_solvers = problem, nlp_solvers
         self._axis_bounds = axis_bounds(problem)
         self.rows = {}
@@ -255,8 +253,10 @@ class NLPs:
         self.kept = None
         """World spheres and self pairs imposed (``kept`` of ``casadi_function``), or ``None``:
         every term (a safe set without terms to choose)."""
-        if hasattr(problem.safe_set, "terms_near") and y is not None:
-            self.kept = problem.safe_set.terms_near(y[::TERM_STRIDE], t[::TERM_STRIDE], TERM_REACH)
+        if hasattr(problem.safe_set, "terms_near") and responses is not None:
+            dmp, rows = problem.dmp, slice(None, None, TERM_STRIDE)
+            y = responses.motion(dmp.y0, dmp.goal, dmp.weights, rows=rows)[0]
+            self.kept = problem.safe_set.terms_near(y, responses.t[rows], TERM_REACH)
         self._target = known_target_function(problem.dmp.n_dims)
         self.capacity, self.row_capacity, self.oracle, self._current = 0, 0, None, None
         self._impose(self.kept)

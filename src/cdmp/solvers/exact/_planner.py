@@ -83,10 +83,7 @@ class Planner:
         self.R = responses(problem.dmp, problem.t_end, self.samples_per_tau)
         # t = 0 is left out: the start state is fixed, so no zeta can change h or dh/dt there
         self.coarse = _spread(1, len(self.R.t) - 1, n_points)
-        dmp = problem.dmp
-        self._nlps = NLPs(
-            problem, self.nlp_solvers, self.R.t, self.R.motion(dmp.y0, dmp.goal, dmp.weights)[0]
-        )
+        self._nlps = NLPs(problem, self.nlp_solvers, self.R)
         self._loop = ExchangeLoop(self._nlps, max_rounds, max_iter_per_start)
         self._warm = None  # the Run of the last certified solve
         self.build_s = time.perf_counter() - t0
@@ -121,13 +118,14 @@ class Planner:
         # the first solve's reported time includes the planner's construction: so does its limit
         deadline = t_call + limit - (self.build_s if self._nlps.oracle is None else 0.0)
         self._nlps.deadline, self._nlps.time_out = deadline, time_limit_status(limit)
-        task = Task(self._task(goal, start, safe_set), self.R, self.coarse, self.samples_per_tau)
         build_s = 0.0
         if self._nlps.oracle is None:
             tb = time.perf_counter()
             self._nlps.use(capacity(len(self.coarse)))
             build_s = self.build_s + time.perf_counter() - tb
+        # the new task (its derived values, its nominal motion) is the solve's own work
         t_start = time.perf_counter()
+        task = Task(self._task(goal, start, safe_set), self.R, self.coarse)
         previous = self._warm if warm else None
         converged = set()  # the starts whose exchange loop converged
 
@@ -162,8 +160,11 @@ class Planner:
         previous solution (the usual re-plan) first, unless the nominal motion is the better start
         for the new task (:meth:`_nominal_first`); then the nominal motion and the detours, the
         detours first if an obstacle blocks the nominal path. Each of the first
-        :data:`FALLBACK_STARTS` gets the fast solver, then the robust ones, before the next (the
-        previous solution's robust ones after the next start's fast one), unless the fast one
+        :data:`FALLBACK_STARTS` gets the fast solver, then the robust ones after the next start's
+        fast one: a start the fast solver cannot solve is a poor start for the robust one too (a
+        Gen3 re-plan from its previous solution: IPOPT ran into the 10 s limit, SQP from the
+        nominal motion took 6 iterations; generated walls: IPOPT ran to its 100 iterations twice
+        from a detour SQP had cycled on, SQP solved the next detour in 3). Not if the fast one
         converged from it (a name in ``converged`` when the generator resumes): the robust ones
         then find the same motion (the Panda drawing: SQP and IPOPT both ended at ``h = delta``,
         too thin to prove, IPOPT after 1.2 s more). An arm in joint space
@@ -197,11 +198,6 @@ class Planner:
             yield from deferred
             repair = k < FALLBACK_STARTS and s.name not in converged
             deferred = [Start(s.name, s.zeta, other) for other in fallbacks] if repair else []
-            # a previous solution the fast solver cannot repair is a poor start for the robust one
-            # too, so the next start goes first
-            if s.name != "previous":
-                yield from deferred
-                deferred = []
         yield from deferred
 
     @staticmethod
