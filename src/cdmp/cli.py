@@ -32,7 +32,6 @@ import warnings
 from importlib import resources
 from pathlib import Path
 
-from . import __version__
 from ._output import write_atomic
 from .errors import ScenarioError
 from .solvers import METHODS
@@ -73,6 +72,19 @@ def main(argv=None):
         return EXIT_BUG
 
 
+class _Version(argparse.Action):
+    """``--version``: the version is read only when asked (``importlib.metadata`` costs every start-up)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from . import __version__
+
+        print(f"cdmp {__version__}")
+        parser.exit()
+
+
 class _Parser(argparse.ArgumentParser):
     """Usage errors in one line (what is wrong, where to look) instead of the full usage text."""
 
@@ -88,7 +100,7 @@ def _parser():
         description="Constrained DMPs: adapt a demonstrated motion so that its "
         "execution is certified to stay in a safe set.",
     )
-    parser.add_argument("--version", action="version", version=f"cdmp {__version__}")
+    parser.add_argument("--version", action=_Version, help="show the version and exit")
     parser.set_defaults(debug=False)
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
