@@ -2,10 +2,13 @@
 what one process computes the next reads back unchanged, a broken or unwritable cache is passed
 by, an empty CDMP_CACHE turns it off."""
 
+import time
+
 import casadi as ca
 import numpy as np
 import pytest
 
+import cdmp._cache as disk
 from cdmp import DMP
 from cdmp._cache import RecentCache, cached, cached_functions
 from cdmp.dmp import Responses
@@ -59,6 +62,23 @@ def test_a_corrupt_cache_file_is_recomputed(cache):
     path.write_bytes(b"not an array")
     compute, calls = counting(np.ones(3))
     assert np.array_equal(cached(b"key", compute), np.ones(3)) and len(calls) == 1
+
+
+def test_the_folder_is_kept_under_its_size_by_dropping_the_least_recently_used(cache, monkeypatch):
+    block = np.zeros(1000)  # 8 kB and a header each
+    monkeypatch.setattr(disk, "MAX_BYTES", 3 * block.nbytes + 1000)
+
+    def use(key):
+        time.sleep(0.02)  # file times advance by the kernel's tick
+        compute, calls = counting(block)
+        cached(key, compute)
+        return bool(calls)
+
+    assert use(b"a") and use(b"b")
+    assert not use(b"a")  # read back, and now more recently used than b
+    assert use(b"c") and use(b"d")  # four entries do not fit: b, used longest ago, goes
+    kept = {key for key in (b"a", b"b", b"c", b"d") if disk._path(key, ("dmp.py",)).exists()}
+    assert kept == {b"a", b"c", b"d"}
 
 
 def test_an_unwritable_cache_folder_is_passed_by(tmp_path, monkeypatch):

@@ -28,6 +28,10 @@ import numpy as np
 
 FORMAT = b"cdmp-cache-1"
 
+MAX_BYTES = 512 * 2**20
+"""Size the folder on disk is kept under: after each new file, the files used longest ago (by
+their modification time, renewed on every read) are removed until the rest fit."""
+
 
 class RecentCache:
     """Keeps the values of the ``size`` most recently used keys.
@@ -95,11 +99,41 @@ def _save(path, value):
             np.save(f, value)
         os.replace(tmp, path)
         tmp = None
+        _bound(path.parent)
     except OSError:
         pass
     finally:
         if tmp is not None:
             Path(tmp).unlink(missing_ok=True)
+
+
+def _bound(base, limit=None):
+    """Remove the least recently used files of the folder ``base`` until it holds ``limit`` bytes
+    (default :data:`MAX_BYTES`) or less. A file another process is reading stays readable (POSIX
+    keeps an unlinked file's data while it is open); one that cannot be removed is passed by."""
+    limit = MAX_BYTES if limit is None else limit
+    files = []
+    for entry in os.scandir(base):
+        if entry.name.endswith(".npy") and entry.is_file():
+            info = entry.stat()
+            files.append((info.st_mtime_ns, info.st_size, entry.path))
+    total = sum(size for _, size, _ in files)
+    for _, size, name in sorted(files):
+        if total <= limit:
+            break
+        try:
+            os.unlink(name)
+            total -= size
+        except OSError:
+            pass
+
+
+def _used(path):
+    """Renew the modification time of a file just read, which :func:`_bound` takes as its last use."""
+    try:
+        os.utime(path)
+    except OSError:
+        pass
 
 
 def cached(key, compute, code=("dmp.py",)):
@@ -111,7 +145,9 @@ def cached(key, compute, code=("dmp.py",)):
     if path is None:
         return compute()
     try:
-        return np.load(path)
+        value = np.load(path)
+        _used(path)
+        return value
     except (OSError, ValueError, EOFError):
         pass
     value = compute()
@@ -129,7 +165,9 @@ def cached_functions(key, make, code):
     if path is not None:
         try:
             text = np.load(path).tobytes().decode()
-            return [ca.Function.deserialize(s) for s in text.split("\0")]
+            functions = [ca.Function.deserialize(s) for s in text.split("\0")]
+            _used(path)
+            return functions
         except (OSError, ValueError, EOFError, RuntimeError, UnicodeDecodeError):
             pass
     functions = make()
@@ -160,6 +198,7 @@ def mapped(key, compute, shape, code=("dmp.py",)):
             if stored.shape == (shape[0] + 1, shape[1]) and stored.dtype == float:
                 value, check = stored[:-1], stored[-1].view(np.uint64)
                 if check[0] == _checksum(value) and not check[1:].any():
+                    _used(path)
                     return value
         except (OSError, ValueError, EOFError):
             pass
