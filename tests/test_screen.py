@@ -76,6 +76,7 @@ def test_only_the_samples_asked_for_are_screened():
     assert not s.evaluated[1100 + STRIDE + 1 :].any()
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")  # inf - inf, on purpose
 def test_a_motion_with_non_finite_samples_is_never_passed_over():
     """A Lipschitz h cannot be NaN alone; an overflowing motion makes it so, and its bound too."""
     safe = SCENES[0]
