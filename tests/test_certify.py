@@ -96,7 +96,6 @@ def test_t_end_below_3_tau_is_raised_to_3_tau(lifted_dmp):
     assert cert.t_end == pytest.approx(3.0)
 
 
-
 @pytest.mark.parametrize("tau", [0.3, 1.0, 1.7])
 def test_a_certificate_computes_one_basis_of_its_fine_grid_and_a_new_process_none(tau, tmp_path, monkeypatch):
     """The coarse grid's basis is every other row of the fine one's (halving dt is exact), and the
@@ -117,6 +116,7 @@ def test_a_certificate_computes_one_basis_of_its_fine_grid_and_a_new_process_non
     assert cert.certified and rows == [2 * (cert.n_samples - 1) + 1]
     new_process()
     assert certify(dmp, FAR_AWAY).to_dict() == cert.to_dict() and len(rows) == 1
+
 
 # ------------------------------------------------------------------ between samples
 
@@ -223,7 +223,14 @@ def test_a_tail_ball_not_proved_safe_at_t_end_is_tried_again_from_a_later_time()
 
 @pytest.mark.parametrize(
     "alpha_z, beta_z, tau",
-    [(25.0, 6.25, 1.0), (25.0, 6.25, 0.3), (10.0, 1.0, 2.0), (50.0, 30.0, 1.5), (1e-3, 0.1, 1.0), (0.5, 1e-3, 3.0)],
+    [
+        (25.0, 6.25, 1.0),
+        (25.0, 6.25, 0.3),
+        (10.0, 1.0, 2.0),
+        (50.0, 30.0, 1.5),
+        (1e-3, 0.1, 1.0),
+        (0.5, 1e-3, 3.0),
+    ],
 )
 def test_lyapunov_matrix_solves_its_equation_and_is_positive_definite(alpha_z, beta_z, tau):
     P, lam_min, lam_max, norm_A = _lyapunov(alpha_z, beta_z, tau)

@@ -116,6 +116,7 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     sqp_jac = oracle.functions("sqpmethod")["jac_fg"](z, [])
     assert np.allclose(np.asarray(sqp_jac[3]), J) and np.allclose(np.asarray(sqp_jac[1]).ravel(), 2 * z)
     assert np.linalg.eigvalsh(oracle.hessian(z, np.array([1.0]), 50 * lam)).min() >= 0.1 - 1e-9
+
     # the floor raises the eigenvalues below it to it and keeps the others and the eigenvectors,
     # with multipliers at every point and at one point only (its curvature in a smaller span)
     def alone(k):  # the multipliers of point k only
@@ -123,7 +124,9 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
         m[k * oracle.n_c : (k + 1) * oracle.n_c] = lam[k * oracle.n_c : (k + 1) * oracle.n_c]
         return m
 
-    lowest = [np.linalg.eigvalsh(oracle.hessian(z, np.array([0.0]), alone(k), 0.0)).min() for k in range(len(idx))]
+    lowest = [
+        np.linalg.eigvalsh(oracle.hessian(z, np.array([0.0]), alone(k), 0.0)).min() for k in range(len(idx))
+    ]
     k = int(np.argmin(lowest))
     assert lowest[k] < 0
     # (and without the objective's curvature, where the floor raises the whole space)
@@ -369,6 +372,7 @@ def test_bounds_that_come_near_ask_for_another_solve_only_if_the_motion_breaks_t
     nlps.reset_limits()
     assert nlps.widen(task, -line3d.weights, idx)
 
+
 def test_each_solve_uses_the_nlp_sized_for_its_points_and_keeps_the_others(line3d):
     # IPOPT keeps unused slots in its KKT system: a plan on 33 points in 112 slots took 40 ms per
     # iteration, 7 ms in 48, so a planner must not keep solving in the largest NLP it has built
@@ -533,7 +537,9 @@ def test_sqp_stops_after_two_line_searches_that_ran_out_of_trials_and_not_after_
 
     planner = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])))
     planner._nlps.use(64)
-    planner._nlps.set_points(Task(planner.problem, planner.R, planner.coarse, planner.samples_per_tau), planner.coarse, 1.0)
+    planner._nlps.set_points(
+        Task(planner.problem, planner.R, planner.coarse, planner.samples_per_tau), planner.coarse, 1.0
+    )
     oracle = planner._nlps.oracle
     z = np.zeros(line3d.weights.size)
 
@@ -550,6 +556,7 @@ def test_sqp_stops_after_two_line_searches_that_ran_out_of_trials_and_not_after_
     # a solver without a limit on its line search (IPOPT) is never stopped by it
     oracle.start(np.inf)
     assert not any(stops([20] * 5))
+
 
 # ------------------------------------------------------------------ screened dense checks
 

@@ -91,7 +91,9 @@ def test_no_self_pairs_distance_changes_faster_than_its_pair_speed_bound(robot):
         C = robot.centers(NUMPY, Q)
         return np.linalg.norm(C[:, i] - C[:, j], axis=2)
 
-    gradient = np.stack([(distances(Q + h * e) - distances(Q - h * e)) / (2 * h) for e in np.eye(robot.n_joints)])
+    gradient = np.stack(
+        [(distances(Q + h * e) - distances(Q - h * e)) / (2 * h) for e in np.eye(robot.n_joints)]
+    )
     slope = np.linalg.norm(gradient, axis=0)  # (poses, pairs)
     assert np.all(slope <= robot.pair_speed_bound + 1e-6)
     L = robot.center_speed_bound

@@ -564,7 +564,9 @@ class DMP:
         if shared:
             per_tau = int(samples_per_tau)
             if per_tau != samples_per_tau or abs(t_end / self.tau * per_tau - n_steps) > 1e-9 * n_steps:
-                raise ValueError(f"t_end = {t_end!r} is not a whole number of steps of tau / {samples_per_tau}")
+                raise ValueError(
+                    f"t_end = {t_end!r} is not a whole number of steps of tau / {samples_per_tau}"
+                )
         # without a cache on disk every process would integrate the 2 + n_basis sensitivities,
         # which costs more than the roll-outs they replace
         if shared and folder() is not None:

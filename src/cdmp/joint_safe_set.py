@@ -253,7 +253,9 @@ class JointSafeSet:
         low = np.zeros(0)
         if m:
             n_world = len(self.world.params())
-            low = (self.world._formula(NUMPY, xyz, t, self.params()[:n_world]) - self._radii[:, None]).min(axis=1)
+            low = (self.world._formula(NUMPY, xyz, t, self.params()[:n_world]) - self._radii[:, None]).min(
+                axis=1
+            )
         spheres = np.flatnonzero(low < reach)
         pairs = np.zeros(0, dtype=int) if self._self is None else self._self.near(xyz, reach)
         if spheres.size or pairs.size or not (m or len(self._pairs)):

@@ -132,4 +132,3 @@ class Result:
 
 _MARK = json.dumps("\0")[1:-1]
 """How JSON writes the NUL character that starts the markers of :meth:`Result.to_json`."""
-

@@ -136,7 +136,9 @@ class SelfPairs:
         anchors = np.arange(0, n, S)
         i, j = self.pairs[rows, 0], self.pairs[rows, 1]
         at_anchors = [c[:, anchors] for c in xyz]
-        G = pair_distance(NUMPY, [a[i] for a in at_anchors], [a[j] for a in at_anchors], self.reach[rows, None])
+        G = pair_distance(
+            NUMPY, [a[i] for a in at_anchors], [a[j] for a in at_anchors], self.reach[rows, None]
+        )
         step = np.linalg.norm(q - np.repeat(q[anchors], S, axis=0)[:n], axis=1)
         change = self.speed[rows, None] * np.maximum.reduceat(step, anchors)
         low, high = G - change, G + change

@@ -177,10 +177,14 @@ class Robot:
         if not len(self.self_pairs):
             return np.zeros(0)
         i, j = self.self_pairs[:, 0], self.self_pairs[:, 1]
-        links = {(a, b): chain.common_ancestor(a, b) for a, b in set(zip(frame[i].tolist(), frame[j].tolist()))}
+        links = {
+            (a, b): chain.common_ancestor(a, b) for a, b in set(zip(frame[i].tolist(), frame[j].tolist()))
+        }
         c = np.array([links[a, b] for a, b in zip(frame[i].tolist(), frame[j].tolist())])
         # each sphere's bound below each ancestor once
-        keys, back = np.unique(np.concatenate([np.stack([i, c], 1), np.stack([j, c], 1)]), axis=0, return_inverse=True)
+        keys, back = np.unique(
+            np.concatenate([np.stack([i, c], 1), np.stack([j, c], 1)]), axis=0, return_inverse=True
+        )
         bound = chain.speed_bound(frame[keys[:, 0]], self.sphere_local[keys[:, 0]], above=keys[:, 1])
         L = bound[back.reshape(-1)].reshape(2, -1)
         return np.sqrt(L[0] ** 2 + L[1] ** 2)

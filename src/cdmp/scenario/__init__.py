@@ -230,5 +230,3 @@ def load_scenario(path, data=None):
         robot=robot,
         ik=ik,
     )
-
-

@@ -288,4 +288,3 @@ def _demonstration(path, spec):
             )
     _check_samples(T, lambda k: (path, f"demonstration.points.t[{k}]"), (path, "demonstration.points has"))
     return T, np.asarray(rows, dtype=float).reshape(len(T), d)
-
