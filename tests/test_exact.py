@@ -358,13 +358,13 @@ def test_the_nlp_imposes_the_per_axis_bounds_of_the_motion_where_they_may_bind(l
 def test_bounds_that_come_near_ask_for_another_solve_only_if_the_motion_breaks_them(line3d):
     problem = Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)]))
     free = Planner(problem)
-    task = Task(problem, free.R, free.coarse, free.samples_per_tau)
+    task = Task(problem, free.R, free.coarse)
     # speed bounds 1.25 times the nominal motion's peak speed: near (margins below LIMIT_REACH)
     # at the fastest points, broken nowhere
     peak = np.maximum(1.25 * np.abs(task.nominal[1]).max(axis=0), 0.1)
     problem = Problem(line3d, problem.safe_set, limits=Limits(max_speed=peak))
     planner = Planner(problem)
-    task = Task(problem, planner.R, planner.coarse, planner.samples_per_tau)
+    task = Task(problem, planner.R, planner.coarse)
     nlps, idx, Z0 = planner._nlps, planner.coarse.tolist(), np.zeros_like(line3d.weights)
     nlps.use(capacity(len(idx)))
     assert not nlps.widen(task, Z0, idx) and nlps.rows  # imposed, but the motion meets them
@@ -537,9 +537,7 @@ def test_sqp_stops_after_two_line_searches_that_ran_out_of_trials_and_not_after_
 
     planner = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])))
     planner._nlps.use(64)
-    planner._nlps.set_points(
-        Task(planner.problem, planner.R, planner.coarse, planner.samples_per_tau), planner.coarse, 1.0
-    )
+    planner._nlps.set_points(Task(planner.problem, planner.R, planner.coarse), planner.coarse, 1.0)
     oracle = planner._nlps.oracle
     z = np.zeros(line3d.weights.size)
 
