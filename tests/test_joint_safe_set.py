@@ -148,10 +148,10 @@ def test_the_tightening_is_in_metres_of_clearance_and_the_motion_scale_in_radian
     _, safe, problem = sweep
     _, _, qd, _ = problem.dmp.rollout(3.0, 200)
     assert problem.scale == pytest.approx(2.0, rel=1e-3)  # the yaw joint sweeps 2 rad
-    assert problem.h_scale == pytest.approx(safe.lipschitz * problem.scale)
+    assert problem.h_scale == pytest.approx(safe.sphere_lipschitz * problem.scale)
     # 3 times what h can fall between certificate samples at twice the nominal joint speed (the
     # default is that bound itself here, so it is compared to within rounding)
-    bound = 3 * 2 * safe.lipschitz * np.linalg.norm(qd, axis=1).max() / 4000
+    bound = 3 * 2 * safe.sphere_lipschitz * np.linalg.norm(qd, axis=1).max() / 4000
     assert problem.delta >= bound * (1 - 1e-12)
 
 
@@ -243,6 +243,47 @@ def test_a_replan_after_the_obstacle_moves_is_certified(sweep):
 
 
 # ------------------------------------------------------------------ the Lipschitz constant in the proof
+
+
+def crank_arm():
+    """A 3 m crank swung about z carrying a small joint (about y) at its end; a self pair of a
+    sphere above the crank's end and one 0.2 m out on the small link. Their distance depends on
+    the small joint only and changes at most 0.2 m per radian of it (the crank's own sweep moves
+    both spheres alike), against 6.2 of their speed bounds' sum: its ``pair_speed_bound``."""
+    arm = ToyArm(
+        "crank",
+        offsets=[[0, 0, 0], [3.0, 0, 0]],
+        axes=["z", "y"],
+        spheres=[(1, [3.0, 0, 0.35], 0.07), (2, [0.2, 0, 0], 0.07)],
+        tool=(2, [0.2, 0, 0]),
+        self_pairs=[(1, 2)],
+        lower=[-np.inf, -np.inf],
+        upper=[np.inf, np.inf],
+    )
+    arm.pair_speed_bound = np.array([0.2])
+    return arm
+
+
+class ClaimsSpheres(JointSafeSet):
+    """The same safe set, proving with the looser constant of the spheres' speeds."""
+
+    @property
+    def lipschitz(self):
+        return self.sphere_lipschitz
+
+
+def test_the_certificate_proves_with_the_self_pairs_tighter_constant_on_its_first_grid():
+    # 8 rad of the crank in a second with the small link held up (-90 degrees): 10 mm between
+    # the pair all along, the crank's sweep between two samples worth about 7.5 mm of it with
+    # the bound of 1 (the joint limits'), 47 mm with the spheres' 6.2
+    arm, held = crank_arm(), -np.pi / 2
+    dmp = joint_dmp([0.0, held], [8.0, held])
+    safe = JointSafeSet(arm)
+    assert safe.lipschitz == pytest.approx(1.0) and safe.sphere_lipschitz > 6
+    cert = certify(dmp, safe)
+    assert cert.certified and cert.refinements == 0 and cert.min_h == pytest.approx(0.01)
+    assert cert.lipschitz == pytest.approx(safe.lipschitz)
+    assert certify(dmp, ClaimsSpheres(arm)).refinements > 0
 
 
 class ClaimsOne(JointSafeSet):

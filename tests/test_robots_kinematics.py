@@ -10,9 +10,11 @@ pytest.importorskip("trimesh")
 
 import mujoco
 
+from cdmp import SafeSet
+from cdmp.joint_safe_set import JointSafeSet
 from cdmp.robots import load_robot
 from cdmp.robots.model import BUILTIN, chain_from_model, compile_model
-from cdmp.shapes import CASADI, NUMPY
+from cdmp.shapes import CASADI, NUMPY, Box
 
 MODELS = ["kinova_gen3", "panda"]
 
@@ -100,6 +102,27 @@ def test_no_self_pairs_distance_changes_faster_than_its_pair_speed_bound(robot):
     assert np.all(robot.pair_speed_bound <= L[i] + L[j] + 1e-12)
     assert np.median(robot.pair_speed_bound / (L[i] + L[j])) < 0.8
     assert (slope.max(axis=0) / robot.pair_speed_bound).max() > 0.5  # not vacuous: reached within 2x
+
+
+def test_no_whole_arm_h_changes_faster_than_its_lipschitz_constant_which_is_tighter_than_the_spheres(robot):
+    """Finite differences of h (self pairs, a table under the arm, the joint limits; no blend, so
+    the smallest term binds) on random pose pairs: the proved constant, which takes the pairs'
+    ``pair_speed_bound``, holds, and it is smaller than the one from the spheres' speeds."""
+    table = SafeSet(avoid=[Box([0.0, 0.0, -0.05], [2.0, 2.0, 0.04])])
+    safe = JointSafeSet(robot, world=table, self_collision=True)
+    Q = random_q(robot.lower, robot.upper, 200, seed=6)
+    u = np.random.default_rng(7).normal(size=Q.shape)
+    step = 1e-4 * u / np.linalg.norm(u, axis=1)[:, None]
+    slope = np.abs(safe.h(Q + step) - safe.h(Q)) / 1e-4
+    assert np.all(slope <= safe.lipschitz + 1e-6)
+    assert safe.lipschitz < 0.8 * safe.sphere_lipschitz
+    # not vacuous: along each pose's steepest direction h is within 3x of the bound somewhere
+    e, g = 1e-6 * np.eye(robot.n_joints), []
+    for k in range(robot.n_joints):
+        g.append((safe.h(Q + e[k]) - safe.h(Q - e[k])) / 2e-6)
+    steepest = np.linalg.norm(np.array(g), axis=0)
+    assert np.all(steepest <= safe.lipschitz + 1e-6)
+    assert steepest.max() > safe.lipschitz / 3
 
 
 def test_center_speed_bound_is_never_exceeded_by_the_jacobian_on_random_q(robot):

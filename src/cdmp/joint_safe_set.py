@@ -11,17 +11,20 @@
 
 minus ``margin``. Each term is Lipschitz in ``q`` (2-norm) with a proved constant: 1 for a joint
 limit; ``L_world L_i`` for a world sphere, ``L_i >= |dp_i/dq|`` over all ``q`` being
-``robot.center_speed_bound`` and ``L_world`` the world safe set's constant; ``L_i + L_j`` for a
-self pair (the distance is 1-Lipschitz in ``p_i - p_j``); ``L_tool`` times the tool point's bound.
+``robot.center_speed_bound`` and ``L_world`` the world safe set's constant; for a self pair
+``robot.pair_speed_bound``, at most ``L_i + L_j`` (the distance is 1-Lipschitz in ``p_i - p_j``,
+and only the joints between the two links move it: :meth:`cdmp.robots.Robot._pair_speed_bound`);
+``L_tool`` times the tool point's bound.
 ``smin`` is 1-Lipschitz in the max-norm of its arguments (its partial derivatives are >= 0 and sum
 to 1), so ``h`` is Lipschitz with the largest of these constants (:attr:`JointSafeSet.lipschitz`);
 in ``t`` with the fastest obstacle speed. ``smin`` is also non-decreasing in each argument, so
 folding lower bounds of the terms gives a lower bound of ``h`` (:meth:`JointSafeSet.tail_lower_bound`).
 
-The self pairs' screening (:mod:`cdmp.self_pairs`) bounds each pair by the tighter
-``robot.pair_speed_bound`` (only the joints between the two links move it:
-:meth:`cdmp.robots.Robot._pair_speed_bound`); :attr:`lipschitz` keeps ``L_i + L_j``, since the
-problem's scale of ``h`` (``Problem.h_scale``), and with it the NLP, is built on that constant.
+The problem's scale of ``h`` and its tightening (``Problem.h_scale``, ``Problem.delta``) are
+built on :attr:`JointSafeSet.sphere_lipschitz`, the same largest constant with a self pair at
+``L_i + L_j``: the SQP behaved worse with the smaller tightening of the tighter constant (more
+iterations, less clearance), while the proofs (the certificate, the screening, the dense
+checks) take the tighter :attr:`JointSafeSet.lipschitz`.
 
 The robot is any object with the attributes of :func:`cdmp.robots.load_robot`'s models: ``name``,
 ``lower``, ``upper``, ``radii`` (m,), ``self_pairs`` (p, 2), ``centers(ns, q)``,
@@ -144,11 +147,21 @@ class JointSafeSet:
     def lipschitz(self):
         """Proved Lipschitz constant of ``h`` in ``q`` (2-norm; metres per radian where a
         distance term binds): the largest over the terms (module docstring)."""
-        constants = [1.0]
+        return self._largest(self._pair_L)
+
+    @property
+    def sphere_lipschitz(self):
+        """A looser Lipschitz constant of ``h`` in ``q``, each self pair bounded by its two
+        spheres' speeds ``L_i + L_j``: the one the problem's scale of ``h`` and its tightening
+        are built on (module docstring; a :class:`~cdmp.safe_set.SafeSet` has only its
+        ``lipschitz``, which then serves)."""
+        return self._largest(self._L[self._pairs[:, 0]] + self._L[self._pairs[:, 1]])
+
+    def _largest(self, pair_constants):
+        """The largest of the terms' constants, the self pairs' given (p,)."""
+        constants = [1.0, float(np.max(pair_constants, initial=0.0))]
         if self.world is not None and self._L.size:
             constants.append(self.world.lipschitz * float(self._L.max()))
-        if len(self._pairs):
-            constants.append(float((self._L[self._pairs[:, 0]] + self._L[self._pairs[:, 1]]).max()))
         if self.tool is not None:
             constants.append(self.tool.lipschitz * float(self.robot.tool_speed_bound))
         return max(constants)
@@ -181,10 +194,11 @@ class JointSafeSet:
         return np.concatenate([np.zeros(0)] + [s.params() for s in (self.world, self.tool) if s is not None])
 
     def obstacle_size(self):
-        """The smallest bounded world obstacle's radius divided by :attr:`lipschitz`: how far
-        (radians) the arm must move at least to let it pass; ``None`` if there is none."""
+        """The smallest bounded world obstacle's radius divided by :attr:`sphere_lipschitz`: how
+        far (radians) the arm must move at least to let it pass (a motion's scale, built on that
+        constant as the problem's other scales are); ``None`` if there is none."""
         size = None if self.world is None else self.world.obstacle_size()
-        return None if size is None else size / self.lipschitz
+        return None if size is None else size / self.sphere_lipschitz
 
     # ------------------------------------------------------------------ the barrier function
     def _terms(self, ns, q, t, p, kept=None, bounded=True):
@@ -328,7 +342,7 @@ class JointSafeSet:
                     np.linalg.norm(C[i] - C[j], axis=1)
                     - self._radii[i]
                     - self._radii[j]
-                    - (self._L[i] + self._L[j]) * radius
+                    - self._pair_L * radius
                 )
         if self.tool is not None:
             tool = self.robot.tool_point(NUMPY, q)[0]

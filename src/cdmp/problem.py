@@ -35,6 +35,14 @@ def _bound(name, value, dim):
     return v
 
 
+def scale_lipschitz(safe_set):
+    """The Lipschitz constant of ``h`` that a problem's scales (``h_scale``, the default
+    ``delta``) are built on: a joint safe set's ``sphere_lipschitz`` (a self pair bounded by
+    its spheres' speeds, looser than the ``lipschitz`` its proofs use: the SQP behaved worse
+    with the smaller tightening of the tighter one), else the safe set's ``lipschitz``."""
+    return float(getattr(safe_set, "sphere_lipschitz", safe_set.lipschitz))
+
+
 @dataclass(frozen=True)
 class ViaPoint:
     """Pass within ``tolerance`` of ``point`` (shape (d,)) at time ``t``."""
@@ -102,8 +110,9 @@ class Problem:
         bounded obstacle), the radius of that obstacle's bounding ball: the motion has to move
         about that far to let it pass.
     h_scale : float
-        ``scale`` times the safe set's Lipschitz constant: how far ``h`` can change along the
-        nominal motion (``h`` need not be in the motion's unit, e.g. metres for a motion in radians).
+        ``scale`` times the safe set's Lipschitz constant (:func:`scale_lipschitz`): how far ``h``
+        can change along the nominal motion (``h`` need not be in the motion's unit, e.g. metres
+        for a motion in radians).
     delta, goal_tol : float
         The tightening and the goal tolerance in force: ``tighten`` and ``goal_tolerance`` as
         asked, or their defaults for this task. The fields keep what was asked (``None`` =
@@ -148,7 +157,8 @@ class Problem:
         self.scale = float(max(size, 1e-9))
         # h need not be in the motion's unit (metres of clearance for a motion in radians): its
         # scale is how far h can change along a motion of this size
-        self.h_scale = self.safe_set.lipschitz * self.scale
+        L = scale_lipschitz(self.safe_set)
+        self.h_scale = L * self.scale
         self.goal_tol = 1e-3 * self.scale if self.goal_tolerance is None else float(self.goal_tolerance)
         self._check_floors()
         for i, v in enumerate(self.via_points):
@@ -183,7 +193,7 @@ class Problem:
         if self.tighten is None:
             # at least 3x what h can fall between two certificate samples (tau / 2000 apart) at
             # twice the nominal speed plus the fastest obstacle's, so the proof can close
-            speed = 2 * self.safe_set.lipschitz * np.linalg.norm(yd, axis=1).max() + self.safe_set.speed
+            speed = 2 * L * np.linalg.norm(yd, axis=1).max() + self.safe_set.speed
             self.delta = min(max(2e-3 * self.h_scale, 3 * speed * self.dmp.tau / 4000), 0.5 * h0, 0.5 * hg)
         else:
             self.delta = float(self.tighten)
