@@ -328,30 +328,22 @@ class JointSafeSet:
         bounds ``h``.
         """
         q = np.asarray(center, dtype=float).reshape(1, -1)
-        bounds = [side * (q[0, j] - b) - radius for j, side, b in self._limits]
-        if self._radii.size and (self.world is not None or len(self._pairs)):
-            C = self.robot.centers(NUMPY, q)[0]
-            if self.world is not None:
-                bounds += [
-                    self.world.tail_lower_bound(C[i], t0, self._L[i] * radius) - self._radii[i]
-                    for i in range(self._radii.size)
-                ]
-            if len(self._pairs):
-                i, j = self._pairs[:, 0], self._pairs[:, 1]
-                bounds += list(
-                    np.linalg.norm(C[i] - C[j], axis=1)
-                    - self._radii[i]
-                    - self._radii[j]
-                    - self._pair_L * radius
-                )
+        C, tool = (c[..., 0] for c in self.robot.cover_and_tool(q))  # (3, m), (3,)
+        C = C.T
+        blocks = [np.array([side * (q[0, j] - b) - radius for j, side, b in self._limits])]
+        if self.world is not None:
+            # one call per sphere: a safe set's tail bound is of a single point
+            world = [self.world.tail_lower_bound(c, t0, L * radius) for c, L in zip(C, self._L)]
+            blocks.append(np.array(world) - self._radii)
+        if len(self._pairs):
+            i, j = self._pairs[:, 0], self._pairs[:, 1]
+            distance = np.linalg.norm(C[i] - C[j], axis=1)
+            blocks.append(distance - self._radii[i] - self._radii[j] - self._pair_L * radius)
         if self.tool is not None:
-            tool = self.robot.tool_point(NUMPY, q)[0]
-            bounds.append(
-                self.tool.tail_lower_bound(
-                    tool, t0, self.tool.lipschitz * float(self.robot.tool_speed_bound) * radius
-                )
-            )
-        return float(fold(NUMPY, np.reshape(bounds, (-1, 1)), self.blend)[0]) - self.margin
+            reach = self.tool.lipschitz * float(self.robot.tool_speed_bound) * radius
+            blocks.append(np.array([self.tool.tail_lower_bound(tool, t0, reach)]))
+        bounds = np.concatenate(blocks)
+        return float(fold(NUMPY, bounds[:, None], self.blend)[0]) - self.margin
 
     # ------------------------------------------------------------------ explaining a refusal
     def describe(self, x, t=0.0):
