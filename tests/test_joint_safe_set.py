@@ -246,15 +246,15 @@ def test_a_replan_after_the_obstacle_moves_is_certified(sweep):
 
 
 def crank_arm():
-    """A 3 m crank swung about z carrying a small joint (about y) at its end; a self pair of a
+    """A 6 m crank swung about z carrying a small joint (about y) at its end; a self pair of a
     sphere above the crank's end and one 0.2 m out on the small link. Their distance depends on
     the small joint only and changes at most 0.2 m per radian of it (the crank's own sweep moves
-    both spheres alike), against 6.2 of their speed bounds' sum: its ``pair_speed_bound``."""
+    both spheres alike), against 12.2 of their speed bounds' sum: its ``pair_speed_bound``."""
     arm = ToyArm(
         "crank",
-        offsets=[[0, 0, 0], [3.0, 0, 0]],
+        offsets=[[0, 0, 0], [6.0, 0, 0]],
         axes=["z", "y"],
-        spheres=[(1, [3.0, 0, 0.35], 0.07), (2, [0.2, 0, 0], 0.07)],
+        spheres=[(1, [6.0, 0, 0.35], 0.07), (2, [0.2, 0, 0], 0.07)],
         tool=(2, [0.2, 0, 0]),
         self_pairs=[(1, 2)],
         lower=[-np.inf, -np.inf],
@@ -272,18 +272,19 @@ class ClaimsSpheres(JointSafeSet):
         return self.sphere_lipschitz
 
 
-def test_the_certificate_proves_with_the_self_pairs_tighter_constant_on_its_first_grid():
-    # 8 rad of the crank in a second with the small link held up (-90 degrees): 10 mm between
-    # the pair all along, the crank's sweep between two samples worth about 7.5 mm of it with
-    # the bound of 1 (the joint limits'), 47 mm with the spheres' 6.2
+def test_a_motion_that_only_the_self_pairs_tighter_constant_proves_is_certified():
+    # 16 rad of the crank in a second with the small link held up (-90 degrees): 10 mm between
+    # the pair all along; what the crank's sweep may change of it between samples is within
+    # that at the bound of 1 (the joint limits'), but not at the spheres' 12.2, even on the
+    # certificate's finest grid
     arm, held = crank_arm(), -np.pi / 2
-    dmp = joint_dmp([0.0, held], [8.0, held])
+    dmp = joint_dmp([0.0, held], [16.0, held])
     safe = JointSafeSet(arm)
-    assert safe.lipschitz == pytest.approx(1.0) and safe.sphere_lipschitz > 6
+    assert safe.lipschitz == pytest.approx(1.0) and safe.sphere_lipschitz > 12
     cert = certify(dmp, safe)
     assert cert.certified and cert.refinements == 0 and cert.min_h == pytest.approx(0.01)
     assert cert.lipschitz == pytest.approx(safe.lipschitz)
-    assert certify(dmp, ClaimsSpheres(arm)).refinements > 0
+    assert not certify(dmp, ClaimsSpheres(arm)).certified
 
 
 class ClaimsOne(JointSafeSet):
