@@ -98,6 +98,10 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     g, J = oracle.jacobian(z)
     J = J.reshape(oracle.n_g, n, order="F")
     assert np.array_equal(g, oracle.values(z))
+    # the padding slots hold the first point's data, so their constraints and rows are its own
+    slots = 64 * oracle.n_c
+    for rows in (g[:slots].reshape(64, oracle.n_c, 1), J[:slots].reshape(64, oracle.n_c, n)):
+        assert np.array_equal(rows[len(idx) :], np.broadcast_to(rows[0], rows[len(idx) :].shape))
     e = 1e-6
     J_fd = np.array([(oracle.values(z + e * u) - oracle.values(z - e * u)) / (2 * e) for u in np.eye(n)]).T
     assert np.abs(J - J_fd).max() <= 1e-6 * max(1.0, np.abs(J).max())

@@ -76,6 +76,10 @@ class _Oracle:
                 (target, n_targets, [n_targets]),
             )
         ]
+        # the points' values and first derivatives mapped over the points used only, by their
+        # number (:meth:`_used`): the padding repeats the first point, whose results it copies
+        self._point, self._by_count = point, {capacity: self._groups[0][:2]}
+        self._n_points = capacity
         n = n_basis * n_dims
         # the shapes of zeta, of the (empty) parameters, of a scalar and of g, as CasADi needs them
         self._shapes = x, p, one, g = (
@@ -187,8 +191,9 @@ class _Oracle:
             -np.array([tg.phi for tg in targets])[:, None, :],
         ]  # (m, blocks, n_basis)
         self._t = t
+        self._groups[0][:2] = self._used(n_points)
         for f in self._groups[0][:2]:  # the second derivatives get theirs per batch
-            f.inputs[1][:] = t
+            f.inputs[1][:] = t[:n_points]
         for f in self._groups[0]:
             f.inputs[2][:] = gamma
             f.inputs[3][:] = delta
@@ -198,13 +203,26 @@ class _Oracle:
 
     def _evaluate(self, z, order):
         """The values (``order`` 0) or the values and Jacobians (``order`` 1) at the motion for
-        ``z``; per group (points, targets): the outputs."""
+        ``z``; per group (points, targets): the outputs, for every slot (the used points are
+        evaluated, the padding copies the first)."""
         Z = z.reshape(self.nb, self.d, order="F")
         out = []
-        for group, base, S in zip(self._groups, self._base, self._S):
-            group[order].inputs[0][:] = (base + (S @ Z).reshape(len(S), -1)).T
-            out.append(group[order]())
+        for g, (group, base, S) in enumerate(zip(self._groups, self._base, self._S)):
+            m = (self._n_points, self.n_targets)[g]
+            group[order].inputs[0][:] = (base[:m] + (S[:m] @ Z).reshape(m, -1)).T
+            results = group[order]()
+            if m < len(S):  # each output's columns point by point: the padding's are the first's
+                results = [np.hstack([r, np.tile(r[:, : r.shape[1] // m], len(S) - m)]) for r in results]
+            out.append(results)
         return out
+
+    def _used(self, n):
+        """The points' value and first-derivative functions mapped over ``n`` points, made on
+        first use: a mapped evaluation costs every point it maps, and a solve's points fill up
+        to 7 of its NLP's slots with padding."""
+        if n not in self._by_count:
+            self._by_count[n] = [_Buffered(f.map(n)) for f in self._point[:2]]
+        return self._by_count[n]
 
     def _second_derivatives(self, z, lam_g):
         """The Hessians in ``u`` of ``lam . c`` where a multiplier is nonzero, in batches: per
