@@ -560,6 +560,22 @@ def test_sqp_stops_after_two_line_searches_that_ran_out_of_trials_and_not_after_
     assert not any(stops([20] * 5))
 
 
+def test_an_arm_planner_shares_the_nlps_of_its_terms_only():
+    """A new planner of the same arm problem imposes the same terms and builds no NLP again; a
+    problem whose obstacle stands elsewhere imposes other terms and gets NLPs of its own."""
+
+    def planner(center):
+        safe = JointSafeSet(toy_arm(), world=SafeSet(avoid=[Sphere(center, 0.05)]), blend=0.01)
+        dmp = DMP(n_basis=20).fit(*min_jerk_demo([-1.0, -0.3, 0.8], [1.0, -0.3, 0.8], duration=1.0))
+        return Planner(Problem(dmp, safe))
+
+    first, again, elsewhere = planner([0.6, 0.0, 0.3]), planner([0.6, 0.0, 0.3]), planner([0.0, 0.6, 1.5])
+    assert all(np.array_equal(a, b) for a, b in zip(first._nlps.kept, again._nlps.kept))
+    assert again._nlps._built is first._nlps._built and again._nlps._point is first._nlps._point
+    assert any(not np.array_equal(a, b) for a, b in zip(first._nlps.kept, elsewhere._nlps.kept))
+    assert elsewhere._nlps._built is not first._nlps._built
+
+
 # ------------------------------------------------------------------ screened dense checks
 
 

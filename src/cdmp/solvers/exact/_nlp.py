@@ -264,21 +264,21 @@ class NLPs:
         """``time.perf_counter()`` at which the solve in progress stops, and how a run it stops ends."""
 
     def _impose(self, kept):
-        # the point function's :func:`differentiated` functions, made once per term set: the
-        # oracle of every NLP size maps them (differentiating or serializing a Gen3's for each
-        # size took 5 ms a time)
-        def make():
-            if kept is None:
-                return known_point_function(self.problem), RecentCache(KEPT_NLPS)
-            h = self.problem.safe_set.casadi_function(kept)
-            return differentiated(point_function(self.problem, h)), RecentCache(KEPT_NLPS)
-
-        # an arm's imposed terms change from task to task: its NLPs are its planner's own; the
-        # others are shared within a thread (an NLP holds the data of the solve in progress)
+        # the point function's :func:`differentiated` functions and the NLPs by capacity, made
+        # once per term set (differentiating or serializing a Gen3's for each size took 5 ms a
+        # time) and shared within a thread (an NLP holds the data of the solve in progress): a
+        # new planner of a known structure builds nothing. An arm's terms imposed change from
+        # task to task, so its functions are known by their serialized form, not the structure
+        problem, fun = self.problem, None
+        key = (threading.get_ident(), structure_key(problem))
         if kept is not None:
-            self._point, self._built = make()
-        else:
-            self._point, self._built = _SHARED.get((threading.get_ident(), structure_key(self.problem)), make)
+            fun = point_function(problem, problem.safe_set.casadi_function(kept))
+            key += (fun.serialize(),)
+
+        def make():
+            return (known_point_function(problem) if fun is None else differentiated(fun)), RecentCache(KEPT_NLPS)
+
+        self._point, self._built = _SHARED.get(key, make)
         self.n_c = self._point[0].size1_out(0)
 
     def widen(self, task, Z, idx):
