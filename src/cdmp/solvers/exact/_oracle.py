@@ -203,18 +203,21 @@ class _Oracle:
 
     def _evaluate(self, z, order):
         """The values (``order`` 0) or the values and Jacobians (``order`` 1) at the motion for
-        ``z``; per group (points, targets): the outputs, for every slot (the used points are
-        evaluated, the padding copies the first)."""
+        ``z``, at the points used (not the padding) and the targets; per group (points,
+        targets): the outputs and the group's rows of ``S``."""
         Z = z.reshape(self.nb, self.d, order="F")
         out = []
         for g, (group, base, S) in enumerate(zip(self._groups, self._base, self._S)):
-            m = (self._n_points, self.n_targets)[g]
-            group[order].inputs[0][:] = (base[:m] + (S[:m] @ Z).reshape(m, -1)).T
-            results = group[order]()
-            if m < len(S):  # each output's columns point by point: the padding's are the first's
-                results = [np.hstack([r, np.tile(r[:, : r.shape[1] // m], len(S) - m)]) for r in results]
-            out.append(results)
+            S = S[: (self._n_points, self.n_targets)[g]]
+            group[order].inputs[0][:] = (base[: len(S)] + (S @ Z).reshape(len(S), -1)).T
+            out.append((group[order](), S))
         return out
+
+    def _padded(self, parts):
+        """``parts`` (the points' rows of ``g`` or of its Jacobian, then the targets') with the
+        padding slots' rows after the points': copies of the first point's, whose data they hold."""
+        points, *rest = parts
+        return [points, *[points[: self.n_c]] * (self.capacity - self._n_points), *rest]
 
     def _used(self, n):
         """The points' value and first-derivative functions mapped over ``n`` points, made on
@@ -252,21 +255,22 @@ class _Oracle:
         """``g`` at ``z = vec(zeta)``; shape (n_g,)."""
         self._tried += 1
         c0, A = self._rows
-        return np.concatenate([c.T.ravel() for (c,) in self._evaluate(z, 0)] + [c0 + A @ z])
+        return np.concatenate(self._padded([c.T.ravel() for (c,), _ in self._evaluate(z, 0)]) + [c0 + A @ z])
 
     def jacobian(self, z):
         """``g`` (n_g,) and ``dg/dz`` (n_g, n_z), the latter flattened column by column."""
         values, rows = [], []
-        for (c, J), S in zip(self._evaluate(z, 1), self._S):
+        for (c, J), S in self._evaluate(z, 1):
             m, blocks, nb = S.shape
             values.append(c.T.ravel())
             # dc_i/du_(x, j) at point k, as (k, (i, j), x), times S[k, x, b]: rows (k, i), columns (j, b)
             J = J.reshape(c.shape[0], self.d, blocks, m, order="F").transpose(3, 0, 1, 2)
             rows.append(np.matmul(J.reshape(m, -1, blocks), S).reshape(-1, self.d * nb))
         c0, A = self._rows
-        values.append(c0 + A @ z)
-        rows.append(A)
-        return np.concatenate(values), np.vstack(rows).ravel(order="F")
+        return (
+            np.concatenate(self._padded(values) + [c0 + A @ z]),
+            np.vstack(self._padded(rows) + [A]).ravel(order="F"),
+        )
 
     def hessian(self, z, lam_f, lam_g, floor=HESSIAN_FLOOR):
         """Hessian of ``lam_f |z|^2 + lam_g . g`` at ``z``, with its eigenvalues raised to at least
