@@ -98,6 +98,10 @@ def test_nlp_jacobian_and_hessian_match_central_differences(line3d, limits):
     g, J = oracle.jacobian(z)
     J = J.reshape(oracle.n_g, n, order="F")
     assert np.array_equal(g, oracle.values(z))
+    # the padding slots hold the first point's data, so their constraints and rows are its own
+    slots = 64 * oracle.n_c
+    for rows in (g[:slots].reshape(64, oracle.n_c, 1), J[:slots].reshape(64, oracle.n_c, n)):
+        assert np.array_equal(rows[len(idx) :], np.broadcast_to(rows[0], rows[len(idx) :].shape))
     e = 1e-6
     J_fd = np.array([(oracle.values(z + e * u) - oracle.values(z - e * u)) / (2 * e) for u in np.eye(n)]).T
     assert np.abs(J - J_fd).max() <= 1e-6 * max(1.0, np.abs(J).max())
@@ -554,6 +558,22 @@ def test_sqp_stops_after_two_line_searches_that_ran_out_of_trials_and_not_after_
     # a solver without a limit on its line search (IPOPT) is never stopped by it
     oracle.start(np.inf)
     assert not any(stops([20] * 5))
+
+
+def test_an_arm_planner_shares_the_nlps_of_its_terms_only():
+    """A new planner of the same arm problem imposes the same terms and builds no NLP again; a
+    problem whose obstacle stands elsewhere imposes other terms and gets NLPs of its own."""
+
+    def planner(center):
+        safe = JointSafeSet(toy_arm(), world=SafeSet(avoid=[Sphere(center, 0.05)]), blend=0.01)
+        dmp = DMP(n_basis=20).fit(*min_jerk_demo([-1.0, -0.3, 0.8], [1.0, -0.3, 0.8], duration=1.0))
+        return Planner(Problem(dmp, safe))
+
+    first, again, elsewhere = planner([0.6, 0.0, 0.3]), planner([0.6, 0.0, 0.3]), planner([0.0, 0.6, 1.5])
+    assert all(np.array_equal(a, b) for a, b in zip(first._nlps.kept, again._nlps.kept))
+    assert again._nlps._built is first._nlps._built and again._nlps._point is first._nlps._point
+    assert any(not np.array_equal(a, b) for a, b in zip(first._nlps.kept, elsewhere._nlps.kept))
+    assert elsewhere._nlps._built is not first._nlps._built
 
 
 # ------------------------------------------------------------------ screened dense checks

@@ -76,6 +76,10 @@ class _Oracle:
                 (target, n_targets, [n_targets]),
             )
         ]
+        # the points' values and first derivatives mapped over the points used only, by their
+        # number (:meth:`_used`): the padding repeats the first point, whose results it copies
+        self._point, self._by_count = point, {capacity: self._groups[0][:2]}
+        self._n_points = capacity
         n = n_basis * n_dims
         # the shapes of zeta, of the (empty) parameters, of a scalar and of g, as CasADi needs them
         self._shapes = x, p, one, g = (
@@ -187,8 +191,9 @@ class _Oracle:
             -np.array([tg.phi for tg in targets])[:, None, :],
         ]  # (m, blocks, n_basis)
         self._t = t
+        self._groups[0][:2] = self._used(n_points)
         for f in self._groups[0][:2]:  # the second derivatives get theirs per batch
-            f.inputs[1][:] = t
+            f.inputs[1][:] = t[:n_points]
         for f in self._groups[0]:
             f.inputs[2][:] = gamma
             f.inputs[3][:] = delta
@@ -198,13 +203,29 @@ class _Oracle:
 
     def _evaluate(self, z, order):
         """The values (``order`` 0) or the values and Jacobians (``order`` 1) at the motion for
-        ``z``; per group (points, targets): the outputs."""
+        ``z``, at the points used (not the padding) and the targets; per group (points,
+        targets): the outputs and the group's rows of ``S``."""
         Z = z.reshape(self.nb, self.d, order="F")
         out = []
-        for group, base, S in zip(self._groups, self._base, self._S):
-            group[order].inputs[0][:] = (base + (S @ Z).reshape(len(S), -1)).T
-            out.append(group[order]())
+        for g, (group, base, S) in enumerate(zip(self._groups, self._base, self._S)):
+            S = S[: (self._n_points, self.n_targets)[g]]
+            group[order].inputs[0][:] = (base[: len(S)] + (S @ Z).reshape(len(S), -1)).T
+            out.append((group[order](), S))
         return out
+
+    def _padded(self, parts):
+        """``parts`` (the points' rows of ``g`` or of its Jacobian, then the targets') with the
+        padding slots' rows after the points': copies of the first point's, whose data they hold."""
+        points, *rest = parts
+        return [points, *[points[: self.n_c]] * (self.capacity - self._n_points), *rest]
+
+    def _used(self, n):
+        """The points' value and first-derivative functions mapped over ``n`` points, made on
+        first use: a mapped evaluation costs every point it maps, and a solve's points fill up
+        to 7 of its NLP's slots with padding."""
+        if n not in self._by_count:
+            self._by_count[n] = [_Buffered(f.map(n)) for f in self._point[:2]]
+        return self._by_count[n]
 
     def _second_derivatives(self, z, lam_g):
         """The Hessians in ``u`` of ``lam . c`` where a multiplier is nonzero, in batches: per
@@ -234,21 +255,22 @@ class _Oracle:
         """``g`` at ``z = vec(zeta)``; shape (n_g,)."""
         self._tried += 1
         c0, A = self._rows
-        return np.concatenate([c.T.ravel() for (c,) in self._evaluate(z, 0)] + [c0 + A @ z])
+        return np.concatenate(self._padded([c.T.ravel() for (c,), _ in self._evaluate(z, 0)]) + [c0 + A @ z])
 
     def jacobian(self, z):
         """``g`` (n_g,) and ``dg/dz`` (n_g, n_z), the latter flattened column by column."""
         values, rows = [], []
-        for (c, J), S in zip(self._evaluate(z, 1), self._S):
+        for (c, J), S in self._evaluate(z, 1):
             m, blocks, nb = S.shape
             values.append(c.T.ravel())
             # dc_i/du_(x, j) at point k, as (k, (i, j), x), times S[k, x, b]: rows (k, i), columns (j, b)
             J = J.reshape(c.shape[0], self.d, blocks, m, order="F").transpose(3, 0, 1, 2)
             rows.append(np.matmul(J.reshape(m, -1, blocks), S).reshape(-1, self.d * nb))
         c0, A = self._rows
-        values.append(c0 + A @ z)
-        rows.append(A)
-        return np.concatenate(values), np.vstack(rows).ravel(order="F")
+        return (
+            np.concatenate(self._padded(values) + [c0 + A @ z]),
+            np.vstack(self._padded(rows) + [A]).ravel(order="F"),
+        )
 
     def hessian(self, z, lam_f, lam_g, floor=HESSIAN_FLOOR):
         """Hessian of ``lam_f |z|^2 + lam_g . g`` at ``z``, with its eigenvalues raised to at least
