@@ -95,6 +95,15 @@ def test_an_empty_cdmp_cache_turns_the_cache_off(tmp_path, monkeypatch):
     assert len(calls) == 2 and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("value", [None, "", "some/folder"])
+def test_the_cache_is_enabled_exactly_when_it_has_a_folder(value, monkeypatch):
+    if value is None:
+        monkeypatch.delenv("CDMP_CACHE", raising=False)
+    else:
+        monkeypatch.setenv("CDMP_CACHE", value)
+    assert disk.enabled() == (disk.folder() is not None) == (value != "")
+
+
 def test_responses_survive_the_round_trip_through_one_array(dmp_3d):
     R = dmp_3d.responses()
     back = Responses.from_stacked(R.stacked())

@@ -121,6 +121,20 @@ def test_margin_is_subtracted_from_h():
     np.testing.assert_allclose(with_margin.h(X, 1.0), without.h(X, 1.0) - 0.2, rtol=0, atol=1e-14)
 
 
+def test_h_is_the_shared_formula_on_the_concatenated_parameters_to_the_bit():
+    # h takes each shape's parameters as floats; CasADi and the arms' sets pass the array p
+    safe = SafeSet(
+        avoid=[Sphere([0.5, 0.0, 0.1], 0.2), Moving(Box([0.0, 0.3, 0.0], [0.1, 0.2, 0.3], 0.05), [0.1, -0.2, 0.3])],
+        stay_inside=[HalfSpace([0.0, 0.3, 1.0], 0.8), Cylinder([0.0, 0.0, -1.0], [0.0, 0.0, 1.0], 1.5)],
+        blend=0.05,
+        margin=0.01,
+    )
+    X = np.random.default_rng(4).uniform(-1.5, 1.5, size=(300, 3))
+    t = np.linspace(0.0, 2.0, 300)
+    plain = safe._formula(NUMPY, [X[:, i] for i in range(3)], t, safe.params())
+    assert safe.h(X, t).tobytes() == plain.tobytes()
+
+
 def test_h_accepts_one_time_per_point():
     safe = mixed_safe_set()
     X = np.random.default_rng(3).uniform(-2, 2, size=(5, 3))

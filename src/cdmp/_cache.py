@@ -71,6 +71,12 @@ def folder():
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cdmp"
 
 
+def enabled():
+    """Whether there is a cache on disk: :func:`folder` is not ``None`` (a hot path's question,
+    answered without making the path)."""
+    return os.environ.get("CDMP_CACHE") != ""
+
+
 @functools.lru_cache(maxsize=8)
 def _version(code):
     """A digest of the modules ``code`` (paths in the package), read once per process."""

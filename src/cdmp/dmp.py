@@ -30,7 +30,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ._cache import RecentCache, folder, mapped
+from ._cache import RecentCache, enabled, mapped
 from .errors import FieldError
 
 CHUNK_EXPONENT = 300.0
@@ -569,7 +569,7 @@ class DMP:
                 )
         # without a cache on disk every process would integrate the 2 + n_basis sensitivities,
         # which costs more than the roll-outs they replace
-        if shared and folder() is not None:
+        if shared and enabled():
             # every order is linear in (y0 - g, z0, w): one product each, scaled from u to t
             S = self._unit_responses(per_tau, n_steps, 3 if acceleration else 2)
             A = np.concatenate([self.y0[:, None] - self.goal[:, None], z0[:, None], self.weights.T], axis=1)

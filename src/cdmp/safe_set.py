@@ -179,13 +179,22 @@ class SafeSet:
 
     # ------------------------------------------------------------------ the barrier function
     def _values(self, ns, x, t, p):
-        """Each shape's term of ``h`` (its signed SDF), in the order of :attr:`shapes`."""
-        values, offset = [], 0
-        for shape, sign in self._terms:
+        """Each shape's term of ``h`` (its signed SDF), in the order of :attr:`shapes`, for the
+        concatenated parameters ``p`` (n_params,)."""
+        parts, offset = [], 0
+        for shape in self.shapes:
             n = len(shape.params())
-            values.append(sign * shape.sdf_at(ns, x, t, p[offset : offset + n]))
+            parts.append(p[offset : offset + n])
             offset += n
-        return values
+        return self._signed(ns, x, t, parts)
+
+    def _signed(self, ns, x, t, parts):
+        """:meth:`_values` with each shape's own parameters ``parts`` (list of n_params_i)."""
+        # ``1.0 * v`` is ``v``: an avoided term is not copied
+        return [
+            shape.sdf_at(ns, x, t, p) if sign > 0 else sign * shape.sdf_at(ns, x, t, p)
+            for (shape, sign), p in zip(self._terms, parts)
+        ]
 
     def _formula(self, ns, x, t, p):
         return fold(ns, self._values(ns, x, t, p), self.blend) - self.margin
@@ -212,7 +221,11 @@ class SafeSet:
         array, shape (n,)
         """
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        h = self._formula(NUMPY, [X[:, i] for i in range(self.dim)], t, self.params())
+        # each shape's parameters once, as floats: indexing them in the formulas then costs no
+        # array scalars, and float arithmetic is numpy's to the bit
+        parts = [s.params().tolist() for s, _ in self._terms]
+        values = self._signed(NUMPY, [X[:, i] for i in range(self.dim)], t, parts)
+        h = fold(NUMPY, values, self.blend) - self.margin
         return h if np.shape(h) == (len(X),) else np.broadcast_to(h, len(X)).copy()
 
     def casadi_function(self):

@@ -155,7 +155,7 @@ class Sphere(Shape):
         self.dim = self.center.size
 
     def params(self):
-        return np.append(self.center, self.radius)
+        return np.concatenate([self.center, [self.radius]])
 
     def sdf(self, ns, x, p):
         d = self.dim
@@ -276,8 +276,8 @@ class HalfSpace(Shape):
         self.dim = self.normal.size
 
     def params(self):
-        n = np.linalg.norm(self.normal)
-        return np.append(self.normal / n, self.offset / n)
+        n = np.sqrt(self.normal @ self.normal)  # np.linalg.norm's formula, without its checks
+        return np.concatenate([self.normal / n, [self.offset / n]])
 
     def sdf(self, ns, x, p):
         return dot(x, [p[i] for i in range(self.dim)]) - p[self.dim]
