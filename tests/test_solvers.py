@@ -82,3 +82,19 @@ def test_the_solvers_blas_context_runs_numpy_s_openblas_on_one_thread_and_restor
     with shared.one_blas_thread(unsolvable):
         seen.append(get())
     assert seen == [1] and get() == 2
+
+
+@pytest.mark.parametrize(("stretch", "worst"), [((100, 150), 120), ((0, 40), 3), ((2900, None), 2990)])
+def test_the_worst_violation_lies_in_the_violated_stretch_around_the_smallest_h(unsolvable, stretch, worst):
+    from cdmp.solvers.shared import _worst_violation
+
+    R = Planner(unsolvable).R
+    nominal = R.motion(unsolvable.dmp.y0, unsolvable.dmp.goal, unsolvable.dmp.weights)
+    h = np.ones(len(R.t))
+    h[500:520] = -0.5  # violated elsewhere, but less
+    h[slice(*stretch)] = -0.1
+    h[worst] = -1.0
+    found = _worst_violation(unsolvable, R, nominal, h)
+    last = len(h) - 1 if stretch[1] is None else stretch[1] - 1
+    assert (found.worst, found.first, found.last) == (worst, stretch[0], last)
+    assert _worst_violation(unsolvable, R, nominal, h) is found  # kept for the same task

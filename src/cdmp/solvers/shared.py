@@ -37,6 +37,7 @@ where NumPy's own OpenBLAS cannot be told directly (:func:`one_blas_thread`)."""
 _AMPLITUDES = np.geomspace(0.01, 3.0, 40)
 """Amplitudes a detour tries, in units of the motion's size, smallest first."""
 _GRAMS = RecentCache(8)
+_VIOLATIONS = RecentCache(2)
 """``(responses, A^T A)`` by the identity of the sensitivities (:func:`_gram`); each entry holds
 them, so no other object can take their identity while it is kept."""
 _BLAS = {}
@@ -272,7 +273,18 @@ def _worst_violation(problem, responses, nominal=None, h=None):
     """The :class:`_Violation` of the nominal motion, ``None`` if it does not violate the
     tightened safe set (the gradient by central differences: only a direction is needed).
     ``nominal`` is the nominal motion on the grid of ``responses``, and ``h`` its ``h`` there,
-    if already at hand (a whole arm's ``h`` on the grid takes tens of milliseconds)."""
+    if already at hand (a whole arm's ``h`` on the grid takes tens of milliseconds). Given both,
+    the answer is kept (:data:`_VIOLATIONS`, by the identity of the arguments, which it holds):
+    :func:`path_is_blocked` and :func:`initial_guesses` ask it of the same task."""
+    if nominal is None or h is None:
+        return _violation(problem, responses, nominal, h)
+    held_args = (problem, responses, nominal, h)
+    key = tuple(map(id, held_args))
+    held = _VIOLATIONS.get(key, lambda: (*held_args, _violation(*held_args)))
+    return held[-1]
+
+
+def _violation(problem, responses, nominal, h):
     dmp, safe = problem.dmp, problem.safe_set
     R = responses
     y_nom, v_nom, _ = R.motion(dmp.y0, dmp.goal, dmp.weights) if nominal is None else nominal
@@ -281,11 +293,11 @@ def _worst_violation(problem, responses, nominal=None, h=None):
     if not bad.any():
         return None
     j = int(np.argmin(h))
-    a_idx, b_idx = j, j
-    while a_idx > 0 and bad[a_idx - 1]:
-        a_idx -= 1
-    while b_idx < len(h) - 1 and bad[b_idx + 1]:
-        b_idx += 1
+    # the violated stretch around j: from after the last sample before it that is not violated
+    # to before the first one after it
+    good_before, good_after = np.flatnonzero(~bad[:j]), np.flatnonzero(~bad[j + 1 :])
+    a_idx = int(good_before[-1]) + 1 if len(good_before) else 0
+    b_idx = j + int(good_after[0]) if len(good_after) else len(h) - 1
     e = 1e-6 * problem.scale
     steps = np.concatenate([np.eye(dmp.n_dims), -np.eye(dmp.n_dims)]) * e
     h_steps = safe.h(y_nom[j] + steps, R.t[j]).reshape(2, -1)
