@@ -254,6 +254,11 @@ def _prove(dmp, safe_set, run, todo, stride):
     return _Level(run, float(acc.max()), todo, screening)
 
 
+def _at(values, mask):
+    """``values[mask]``, or ``values`` itself where ``mask`` (n,) holds every sample."""
+    return values if mask.all() else values[mask]
+
+
 def _finer(unproved):
     """The samples of the grid of half the step whose stretches meet the stretches ``unproved``
     (n,) of this one: sample ``2i`` lies in stretch ``i``, sample ``2i + 1`` between ``i`` and
@@ -340,8 +345,11 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     # the smallest h evaluated, on any grid; the proved bound: each grid's over the stretches it
     # proved, the last one's over all it screened
     def smallest(lv, values, mask):  # NaN first: an overflow is what must be reported
-        j = np.flatnonzero(mask)
-        j = int(j[np.argmin(values[j])])
+        if mask.all():  # the same first index of the least, without gathering every sample
+            j = int(np.argmin(values))
+        else:
+            j = np.flatnonzero(mask)
+            j = int(j[np.argmin(values[j])])
         return (-np.inf if np.isnan(values[j]) else values[j]), lv, j
 
     _, lv_min, j_min = min(
@@ -354,8 +362,9 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     lower_bound = float(lv_low.screening.lower[j_low])
     min_h = float(lv_min.screening.h[j_min])
     n_evaluated = int(sum(lv.screening.evaluated.sum() for lv in levels))
-    finite = np.all([np.isfinite(lv.screening.lower[lv.todo]).all() for lv in levels])
-    goal_error = float(np.linalg.norm(base.y[2 * (n_motion - 1)] - dmp.goal))
+    finite = all(np.isfinite(_at(lv.screening.lower, lv.todo)).all() for lv in levels)
+    miss = base.y[2 * (n_motion - 1)] - dmp.goal
+    goal_error = float(np.sqrt(miss @ miss))  # np.linalg.norm's formula, without its checks
 
     refined = (
         f"; where that did not prove it, on grids of step down to dt / {2 ** (len(levels) - 1)} "
