@@ -14,7 +14,7 @@ from toy_robot import toy_arm
 
 import cdmp
 from cdmp import DMP, Box, Moving, SafeSet, Sphere, certify, solve
-from cdmp.certify import _lyapunov
+from cdmp.certify import _largest_norm, _lyapunov
 from cdmp.dmp import _system_matrix
 from cdmp.joint_safe_set import JointSafeSet
 from cdmp.scenario import load_scenario
@@ -377,3 +377,9 @@ def test_a_joint_space_motion_is_screened_and_judged_as_with_h_everywhere():
         y, _ = reference_motion(dmp, t, rtol=1e-10)
         assert screened.lower_bound <= safe.h(y, t).min()
     assert certify(lift, safe).certified and not certify(through, safe).certified
+
+
+@settings(max_examples=40, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(1, 50), st.integers(1, 9)), elements=st.floats(-1e150, 1e150)))
+def test_the_largest_distance_between_runs_is_numpys_largest_row_norm_to_the_bit(D):
+    assert _largest_norm(D) == np.linalg.norm(D, axis=1).max()

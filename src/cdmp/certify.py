@@ -226,6 +226,12 @@ class _Level(NamedTuple):
         return self.todo & ~(self.screening.lower >= 0)
 
 
+def _largest_norm(D):
+    """``np.linalg.norm(D, axis=1).max()`` for ``D`` (n, d), to the bit: its sums of squares,
+    and one square root of the largest (the root is monotone and correctly rounded)."""
+    return float(np.sqrt(np.add.reduce(D * D, axis=1).max()))
+
+
 def _run(dmp, rolled, previous):
     """:class:`_Run` of the roll-out ``rolled`` (``dmp.rollout``'s ``t, y, yd``); ``previous`` is
     the run at twice the step, ``(y, yd)`` on its grid (item 1 of the module docstring)."""
@@ -233,10 +239,7 @@ def _run(dmp, rolled, previous):
     y_prev, yd_prev = previous
     # the Euclidean norm over the dimensions, since err bounds distances (the drop of h between
     # samples, the tail ball): in d dimensions the largest coordinate can be sqrt(d) times smaller
-    err = max(
-        np.linalg.norm(y[::2] - y_prev, axis=1).max(),
-        dmp.tau * np.linalg.norm(yd[::2] - yd_prev, axis=1).max(),
-    )
+    err = max(_largest_norm(y[::2] - y_prev), dmp.tau * _largest_norm(yd[::2] - yd_prev))
     return _Run(t, y, yd, t[1] - t[0], err)
 
 

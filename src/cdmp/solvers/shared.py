@@ -245,12 +245,13 @@ def _smooth_window(t, t_a, t_b, ramp):
 def _perpendicular_directions(v, grad):
     """Unit directions perpendicular to ``v`` (d,): the projected ``grad`` first, then +-basis."""
     d = v.size
-    vn = v / max(np.linalg.norm(v), 1e-12)
+    vn = v / max(np.sqrt(v @ v), 1e-12)  # np.linalg.norm's formula, without its checks
     basis = np.linalg.svd(np.eye(d) - np.outer(vn, vn))[0][:, : d - 1]
     dirs = []
     g = grad - (grad @ vn) * vn
-    if np.linalg.norm(g) > 1e-9:
-        dirs.append(g / np.linalg.norm(g))
+    g_norm = np.sqrt(g @ g)
+    if g_norm > 1e-9:
+        dirs.append(g / g_norm)
     for k in range(d - 1):
         dirs += [basis[:, k], -basis[:, k]]
     return dirs
