@@ -12,7 +12,7 @@ from hypothesis.extra.numpy import arrays
 from scipy.spatial import cKDTree
 
 from cdmp import Box, Capsule, Cone, Cylinder, HalfSpace, Moving, Polytope, Sphere
-from cdmp.shapes import CASADI
+from cdmp.shapes import CASADI, CUBE_SKIPS_ZEROS, NUMPY
 
 
 def regular_polygon(n, radius, center):
@@ -611,3 +611,16 @@ def test_shapes_of_other_sizes_or_kinds_are_not_equal():
     assert Sphere([0, 0], 1) != Sphere([0, 0], 2)
     assert Sphere([0, 0], 1) != Moving(Sphere([0, 0], 1), [0, 0])
     assert Capsule([0, 0], [1, 0], 0.1) != Cylinder([0, 0], [1, 0], 0.1)
+
+
+@pytest.mark.parametrize("n", [1, CUBE_SKIPS_ZEROS - 1, CUBE_SKIPS_ZEROS, 5000])
+def test_the_numpy_cube_is_numpys_power_to_the_bit_zeros_and_their_signs_included(n):
+    x = np.random.default_rng(n).uniform(-3, 3, n)
+    x[::3] = 0.0
+    x[1::7] = -0.0
+    x[-1:] = np.nan
+    x[2::11] = 1e-300  # underflows to 0
+    x[5::13] = np.inf
+    with np.errstate(under="ignore"):
+        assert NUMPY.cube(x).tobytes() == (x**3).tobytes()
+    assert NUMPY.cube(0.5) == 0.125

@@ -24,7 +24,7 @@ def smin(ns, a, b, k):
     """Smooth minimum (paper, eq. of the SDF union); ``k = 0`` gives ``min``."""
     if k == 0:
         return ns.fmin(a, b)
-    return ns.fmin(a, b) - k / 6.0 * (ns.fmax(k - ns.fabs(a - b), 0) / k) ** 3
+    return ns.fmin(a, b) - k / 6.0 * ns.cube(ns.fmax(k - ns.fabs(a - b), 0) / k)
 
 
 SKIPPING_FOLD = 16

@@ -33,11 +33,27 @@ class Namespace:
     fmin: object
     fabs: object
     eps: float
+    cube: object
 
 
-NUMPY = Namespace(np.sqrt, np.maximum, np.minimum, np.abs, 0.0)
+CUBE_SKIPS_ZEROS = 64
+"""Entries from which :func:`_cube` leaves the zeros as they are: fewer cost more to mask than
+their powers do."""
+
+
+def _cube(x):
+    """``x ** 3`` to the bit, with the zeros of large arrays left as they are (``(+-0)^3`` is
+    itself) instead of raised: libm's ``pow`` takes a slow path at 0, several times a power
+    elsewhere, and the smooth minimum's cubic is 0 wherever its terms are a blend apart."""
+    if np.size(x) < CUBE_SKIPS_ZEROS:
+        return x**3
+    out = np.array(x, dtype=float)
+    return np.power(out, 3, out=out, where=out != 0)
+
+
+NUMPY = Namespace(np.sqrt, np.maximum, np.minimum, np.abs, 0.0, _cube)
 """The numpy namespace: exact, batched over points (the certificate's)."""
-CASADI = Namespace(ca.sqrt, ca.fmax, ca.fmin, ca.fabs, 1e-7)
+CASADI = Namespace(ca.sqrt, ca.fmax, ca.fmin, ca.fabs, 1e-7, lambda x: x**3)
 """The CasADi namespace: symbolic, the norm smoothed at 0 so that it has a gradient."""
 
 
