@@ -226,6 +226,12 @@ class _Level(NamedTuple):
         return self.todo & ~(self.screening.lower >= 0)
 
 
+def _largest_norm(D):
+    """``np.linalg.norm(D, axis=1).max()`` for ``D`` (n, d), to the bit: its sums of squares,
+    and one square root of the largest (the root is monotone and correctly rounded)."""
+    return float(np.sqrt(np.add.reduce(D * D, axis=1).max()))
+
+
 def _run(dmp, rolled, previous):
     """:class:`_Run` of the roll-out ``rolled`` (``dmp.rollout``'s ``t, y, yd``); ``previous`` is
     the run at twice the step, ``(y, yd)`` on its grid (item 1 of the module docstring)."""
@@ -233,10 +239,7 @@ def _run(dmp, rolled, previous):
     y_prev, yd_prev = previous
     # the Euclidean norm over the dimensions, since err bounds distances (the drop of h between
     # samples, the tail ball): in d dimensions the largest coordinate can be sqrt(d) times smaller
-    err = max(
-        np.linalg.norm(y[::2] - y_prev, axis=1).max(),
-        dmp.tau * np.linalg.norm(yd[::2] - yd_prev, axis=1).max(),
-    )
+    err = max(_largest_norm(y[::2] - y_prev), dmp.tau * _largest_norm(yd[::2] - yd_prev))
     return _Run(t, y, yd, t[1] - t[0], err)
 
 
@@ -252,6 +255,11 @@ def _prove(dmp, safe_set, run, todo, stride):
     )
     todo = np.ones(len(run.t), dtype=bool) if todo is None else todo
     return _Level(run, float(acc.max()), todo, screening)
+
+
+def _at(values, mask):
+    """``values[mask]``, or ``values`` itself where ``mask`` (n,) holds every sample."""
+    return values if mask.all() else values[mask]
 
 
 def _finer(unproved):
@@ -340,8 +348,11 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     # the smallest h evaluated, on any grid; the proved bound: each grid's over the stretches it
     # proved, the last one's over all it screened
     def smallest(lv, values, mask):  # NaN first: an overflow is what must be reported
-        j = np.flatnonzero(mask)
-        j = int(j[np.argmin(values[j])])
+        if mask.all():  # the same first index of the least, without gathering every sample
+            j = int(np.argmin(values))
+        else:
+            j = np.flatnonzero(mask)
+            j = int(j[np.argmin(values[j])])
         return (-np.inf if np.isnan(values[j]) else values[j]), lv, j
 
     _, lv_min, j_min = min(
@@ -354,8 +365,9 @@ def certify(dmp, safe_set, t_end=None, samples_per_tau=2000, goal_tolerance=1e-3
     lower_bound = float(lv_low.screening.lower[j_low])
     min_h = float(lv_min.screening.h[j_min])
     n_evaluated = int(sum(lv.screening.evaluated.sum() for lv in levels))
-    finite = np.all([np.isfinite(lv.screening.lower[lv.todo]).all() for lv in levels])
-    goal_error = float(np.linalg.norm(base.y[2 * (n_motion - 1)] - dmp.goal))
+    finite = all(np.isfinite(_at(lv.screening.lower, lv.todo)).all() for lv in levels)
+    miss = base.y[2 * (n_motion - 1)] - dmp.goal
+    goal_error = float(np.sqrt(miss @ miss))  # np.linalg.norm's formula, without its checks
 
     refined = (
         f"; where that did not prove it, on grids of step down to dt / {2 ** (len(levels) - 1)} "
