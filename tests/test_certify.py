@@ -380,6 +380,8 @@ def test_a_joint_space_motion_is_screened_and_judged_as_with_h_everywhere():
 
 
 @settings(max_examples=40, deadline=None)
-@given(arrays(np.float64, st.tuples(st.integers(1, 50), st.integers(1, 9)), elements=st.floats(-1e150, 1e150)))
+@given(
+    arrays(np.float64, st.tuples(st.integers(1, 50), st.integers(1, 9)), elements=st.floats(-1e150, 1e150))
+)
 def test_the_largest_distance_between_runs_is_numpys_largest_row_norm_to_the_bit(D):
     assert _largest_norm(D) == np.linalg.norm(D, axis=1).max()

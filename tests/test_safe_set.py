@@ -124,7 +124,10 @@ def test_margin_is_subtracted_from_h():
 def test_h_is_the_shared_formula_on_the_concatenated_parameters_to_the_bit():
     # h takes each shape's parameters as floats; CasADi and the arms' sets pass the array p
     safe = SafeSet(
-        avoid=[Sphere([0.5, 0.0, 0.1], 0.2), Moving(Box([0.0, 0.3, 0.0], [0.1, 0.2, 0.3], 0.05), [0.1, -0.2, 0.3])],
+        avoid=[
+            Sphere([0.5, 0.0, 0.1], 0.2),
+            Moving(Box([0.0, 0.3, 0.0], [0.1, 0.2, 0.3], 0.05), [0.1, -0.2, 0.3]),
+        ],
         stay_inside=[HalfSpace([0.0, 0.3, 1.0], 0.8), Cylinder([0.0, 0.0, -1.0], [0.0, 0.0, 1.0], 1.5)],
         blend=0.05,
         margin=0.01,

@@ -276,7 +276,9 @@ class NLPs:
             key += (fun.serialize(),)
 
         def make():
-            return (known_point_function(problem) if fun is None else differentiated(fun)), RecentCache(KEPT_NLPS)
+            return (known_point_function(problem) if fun is None else differentiated(fun)), RecentCache(
+                KEPT_NLPS
+            )
 
         self._point, self._built = _SHARED.get(key, make)
         self.n_c = self._point[0].size1_out(0)
