@@ -153,9 +153,14 @@ class JointSafeSet:
     def sphere_lipschitz(self):
         """A looser Lipschitz constant of ``h`` in ``q``, each self pair bounded by its two
         spheres' speeds ``L_i + L_j``: the one the problem's scale of ``h`` and its tightening
-        are built on (module docstring; a :class:`~cdmp.safe_set.SafeSet` has only its
-        ``lipschitz``, which then serves)."""
+        are built on (:attr:`scale_lipschitz`, module docstring)."""
         return self._largest(self._L[self._pairs[:, 0]] + self._L[self._pairs[:, 1]])
+
+    @property
+    def scale_lipschitz(self):
+        """The Lipschitz constant a :class:`~cdmp.problem.Problem`'s scales of ``h`` are built on
+        (``h_scale``, the default ``delta``): :attr:`sphere_lipschitz` (module docstring)."""
+        return self.sphere_lipschitz
 
     def _largest(self, pair_constants):
         """The largest of the terms' constants, the self pairs' given (p,)."""

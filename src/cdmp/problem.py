@@ -35,14 +35,6 @@ def _bound(name, value, dim):
     return v
 
 
-def scale_lipschitz(safe_set):
-    """The Lipschitz constant of ``h`` that a problem's scales (``h_scale``, the default
-    ``delta``) are built on: a joint safe set's ``sphere_lipschitz`` (a self pair bounded by
-    its spheres' speeds, looser than the ``lipschitz`` its proofs use: the SQP behaved worse
-    with the smaller tightening of the tighter one), else the safe set's ``lipschitz``."""
-    return float(getattr(safe_set, "sphere_lipschitz", safe_set.lipschitz))
-
-
 @dataclass(frozen=True)
 class ViaPoint:
     """Pass within ``tolerance`` of ``point`` (shape (d,)) at time ``t``."""
@@ -110,7 +102,9 @@ class Problem:
         bounded obstacle), the radius of that obstacle's bounding ball: the motion has to move
         about that far to let it pass.
     h_scale : float
-        ``scale`` times the safe set's Lipschitz constant (:func:`scale_lipschitz`): how far ``h``
+        ``scale`` times the safe set's ``scale_lipschitz`` (for an arm looser than the
+        ``lipschitz`` its proofs use: the SQP behaved worse with the smaller tightening of the
+        tighter one; :mod:`cdmp.joint_safe_set`): how far ``h``
         can change along the nominal motion (``h`` need not be in the motion's unit, e.g. metres
         for a motion in radians).
     delta, goal_tol : float
@@ -157,7 +151,7 @@ class Problem:
         self.scale = float(max(size, 1e-9))
         # h need not be in the motion's unit (metres of clearance for a motion in radians): its
         # scale is how far h can change along a motion of this size
-        L = scale_lipschitz(self.safe_set)
+        L = float(self.safe_set.scale_lipschitz)
         self.h_scale = L * self.scale
         self.goal_tol = 1e-3 * self.scale if self.goal_tolerance is None else float(self.goal_tolerance)
         self._check_floors()

@@ -154,6 +154,12 @@ class SafeSet:
     """Proved Lipschitz constant of ``h`` in ``x`` (module docstring)."""
 
     @property
+    def scale_lipschitz(self):
+        """The Lipschitz constant a :class:`~cdmp.problem.Problem`'s scales of ``h`` are built on
+        (``h_scale``, the default ``delta``): :attr:`lipschitz`."""
+        return self.lipschitz
+
+    @property
     def speed(self):
         """Lipschitz constant of ``h`` in ``t``: the fastest shape speed."""
         return max(s.speed for s in self.shapes)
