@@ -66,8 +66,10 @@ class RecentCache:
 def folder():
     """``$CDMP_CACHE`` if set (an empty value turns the cache off: ``None``), else ``cdmp`` in
     ``$XDG_CACHE_HOME`` (default ``~/.cache``)."""
-    if "CDMP_CACHE" in os.environ:
-        return Path(os.environ["CDMP_CACHE"]) if os.environ["CDMP_CACHE"] else None
+    if not enabled():
+        return None
+    if os.environ.get("CDMP_CACHE"):
+        return Path(os.environ["CDMP_CACHE"])
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "cdmp"
 
 

@@ -37,9 +37,11 @@ where NumPy's own OpenBLAS cannot be told directly (:func:`one_blas_thread`)."""
 _AMPLITUDES = np.geomspace(0.01, 3.0, 40)
 """Amplitudes a detour tries, in units of the motion's size, smallest first."""
 _GRAMS = RecentCache(8)
-_VIOLATIONS = RecentCache(2)
 """``(responses, A^T A)`` by the identity of the sensitivities (:func:`_gram`); each entry holds
 them, so no other object can take their identity while it is kept."""
+_VIOLATIONS = RecentCache(2)
+"""``(problem, responses, nominal, h, violation)`` by the identity of the first four
+(:func:`_worst_violation`), which each entry holds likewise."""
 _BLAS = {}
 """Found on first use: NumPy's OpenBLAS functions (``"numpy"``, :func:`_numpy_openblas`) and
 threadpoolctl's controller (``"threadpoolctl"``)."""
