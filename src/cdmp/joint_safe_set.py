@@ -342,8 +342,8 @@ class JointSafeSet:
             blocks.append(np.array(world) - self._radii)
         if len(self._pairs):
             i, j = self._pairs[:, 0], self._pairs[:, 1]
-            distance = np.linalg.norm(C[i] - C[j], axis=1)
-            blocks.append(distance - self._radii[i] - self._radii[j] - self._pair_L * radius)
+            term = pair_distance(NUMPY, list(C[i].T), list(C[j].T), self._radii[i] + self._radii[j])
+            blocks.append(term - self._pair_L * radius)
         if self.tool is not None:
             reach = self.tool.lipschitz * float(self.robot.tool_speed_bound) * radius
             blocks.append(np.array([self.tool.tail_lower_bound(tool, t0, reach)]))
