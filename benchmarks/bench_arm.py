@@ -6,18 +6,21 @@ collocation with n = 50 in the same run; a warm re-plan in at most 20 ms (median
 shipped experiments ``gen3_wall_hop`` and ``panda_drawing`` (their new obstacle moves: the wall,
 the pen's keep-out), and three reaches past boxes. Prints one row per scene: the first plan of
 the process (it also builds the CasADi functions of the robot and differentiates them), the
-median of ``--repeats`` plans each by a new Planner (the functions kept) with its build / solve /
-certify parts, SQP iterations and CPU time, the median of the warm re-plans (four moves of 5 cm,
+seconds spent waiting for the compiler that a second plan starts (the point functions compiled in
+the background, ``cdmp._cache``; 0 when an earlier run left their library in the cache, ``-``
+with ``--no-compile``), the median of ``--repeats`` plans each by a new Planner (the functions
+kept) with its build / solve / certify parts, SQP iterations and CPU time, the median of the warm re-plans (four moves of 5 cm,
 each from the previous solution; wall and CPU time), the slowest one's CPU time (a re-plan whose
 previous solution the SQP cannot repair tries the nominal motion next) and how many certified; with
 ``--collocation`` one collocation plan (n = 50) per scene and the ratio of its total to the exact
 plan's.
 
-    python benchmarks/bench_arm.py [--repeats N] [--collocation] [--scenes NAME ...]
+    python benchmarks/bench_arm.py [--repeats N] [--collocation] [--no-compile] [--scenes NAME ...]
 """
 
 import argparse
 import copy
+import os
 import sys
 import time
 from pathlib import Path
@@ -28,6 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from conftest import min_jerk_demo
 
 from cdmp import DMP, Problem, SafeSet, solve
+from cdmp._cache import finish_compiling
 from cdmp.joint_safe_set import JointSafeSet
 from cdmp.robots import load_robot
 from cdmp.robots.ik import REST
@@ -116,9 +120,12 @@ def main():
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--collocation", action="store_true", help="also time collocation (n = 50)")
     parser.add_argument("--scenes", nargs="*", help="only the scenes whose names start with these")
+    parser.add_argument("--no-compile", action="store_true", help="CasADi's virtual machine only")
     args = parser.parse_args()
+    if args.no_compile:
+        os.environ["CDMP_COMPILE"] = "0"
     head = (
-        "| scene | status | min h mm | iterations | first ms | plan ms (build/solve/certify) | plan CPU ms "
+        "| scene | status | min h mm | iterations | first ms | compile s | plan ms (build/solve/certify) | plan CPU ms "
         "| re-plan ms | re-plan CPU ms | worst re-plan CPU ms | re-plans certified |"
     )
     if args.collocation:
@@ -128,6 +135,9 @@ def main():
         if args.scenes and not any(name.startswith(s) for s in args.scenes):
             continue
         first, first_s = timed(lambda pr=pr: solve(pr))
+        solve(pr)  # a second plan of its terms starts their compiler
+        _, compile_s = timed(finish_compiling)
+        compile_s = "-" if args.no_compile else f"{compile_s:.1f}"
         runs, cpu = zip(*(cpu_timed(lambda pr=pr: solve(pr)) for _ in range(args.repeats)))
         total = float(np.median([r.timing["total_s"] for r in runs]))
         parts = "/".join(
@@ -136,6 +146,7 @@ def main():
         iterations = int(np.median([r.solver["iterations"] for r in runs]))
         planner = Planner(pr)
         planner.solve()
+        finish_compiling()
         replans, replan_cpu = [], []
         for m in moves:
             safe = moved(pr, which, m)
@@ -146,7 +157,7 @@ def main():
         certified = sum(r.certified for r, _ in replans)
         row = (
             f"| {name} | {first.status} | {1e3 * first.certificate.min_h:.1f} | {iterations} | "
-            f"{1e3 * first_s:.0f} | {1e3 * total:.0f} ({parts}) | {1e3 * np.median(cpu):.0f} | {1e3 * replan:.0f} | "
+            f"{1e3 * first_s:.0f} | {compile_s} | {1e3 * total:.0f} ({parts}) | {1e3 * np.median(cpu):.0f} | {1e3 * replan:.0f} | "
             f"{1e3 * np.median(replan_cpu):.0f} | {1e3 * max(replan_cpu):.0f} | {certified} / {len(moves)} |"
         )
         if args.collocation:

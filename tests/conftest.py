@@ -15,8 +15,11 @@ from cdmp.dmp import forcing_features, phase
 
 @pytest.fixture(autouse=True, scope="session")
 def private_cache(tmp_path_factory):
-    """The cache on disk of this test session (and of the processes it starts), not the user's."""
+    """The cache on disk of this test session (and of the processes it starts), not the user's;
+    no point function compiled in the background (a compiler finishing mid-test would change which
+    functions a later solve evaluates: the tests of compiling ask for it)."""
     os.environ["CDMP_CACHE"] = str(tmp_path_factory.mktemp("cdmp-cache"))
+    os.environ["CDMP_COMPILE"] = "0"
 
 
 def min_jerk_profile(u):

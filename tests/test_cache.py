@@ -2,6 +2,7 @@
 what one process computes the next reads back unchanged, a broken or unwritable cache is passed
 by, an empty CDMP_CACHE turns it off."""
 
+import shutil
 import time
 
 import casadi as ca
@@ -158,3 +159,76 @@ def test_a_corrupt_functions_file_is_made_again(cache):
     made = []
     functions = cached_functions(b"key", lambda: made.append(1) or squares_and_sines(), ("shapes.py",))
     assert made == [1] and float(functions[0](3.0)[0]) == 9.0
+
+
+# ------------------------------------------------------------------ compiled functions
+needs_compiler = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+DERIVE = "cdmp.solvers.exact._oracle:differentiated"
+NAMES = ("wave_0", "wave_1", "wave_2")
+
+
+def wave():
+    x, p = ca.SX.sym("x", 2), ca.SX.sym("p")
+    return ca.Function("wave", [x, p], [ca.vertcat(ca.sin(p * x[0]) * x[1], ca.sqrt(1 + x[0] ** 2))])
+
+
+def compile_wave(key=b"key", code=("shapes.py",)):
+    disk.compile_later(key, wave().serialize(), DERIVE, code)
+
+
+@pytest.fixture
+def compiling(cache, monkeypatch):
+    """A compiler allowed (the test session turns it off), nothing loaded or compiling yet."""
+    monkeypatch.setenv("CDMP_COMPILE", "1")
+    monkeypatch.setattr(disk, "_LOADED", {})
+    monkeypatch.setattr(disk, "_COMPILING", {})
+    return cache
+
+
+@needs_compiler
+def test_compiled_functions_compute_exactly_what_casadi_evaluates_and_leave_only_their_library(compiling):
+    from cdmp.solvers.exact._oracle import differentiated
+
+    assert disk.compiled(b"key", NAMES, ("shapes.py",)) is None  # nothing compiled yet
+    compile_wave()
+    assert disk.finish_compiling(timeout=120)
+    fast = disk.compiled(b"key", NAMES, ("shapes.py",))
+    assert fast is not None and fast is disk.compiled(b"key", NAMES, ("shapes.py",))  # loaded once
+    rng = np.random.default_rng(0)
+    for f, g in zip(differentiated(wave()), fast):
+        args = [rng.normal(size=f.size_in(i)) * 3 for i in range(f.n_in())]
+        for a, b in zip(f.call(args), g.call(args)):
+            assert np.array_equal(np.asarray(a), np.asarray(b))
+    assert [p.suffix for p in compiling.iterdir()] == [".so"]  # no source or partial file left
+    assert disk.compiled(b"key", NAMES, ("safe_set.py",)) is None  # other modules: not theirs
+
+
+def test_with_compiling_turned_off_nothing_is_compiled_or_loaded(compiling, monkeypatch):
+    monkeypatch.setenv("CDMP_COMPILE", "0")
+    compile_wave()
+    assert not disk._COMPILING and disk.compiled(b"key", NAMES, ("shapes.py",)) is None
+
+
+@needs_compiler
+def test_a_compiler_that_fails_leaves_nothing_and_the_functions_stay_uncompiled(compiling, monkeypatch):
+    monkeypatch.setenv("CC", "false")  # exits 1 without writing anything
+    compile_wave()
+    assert disk._COMPILING and not disk.finish_compiling(timeout=120)
+    assert list(compiling.iterdir()) == [] and disk.compiled(b"key", NAMES, ("shapes.py",)) is None
+
+
+@needs_compiler
+def test_a_library_that_does_not_load_is_removed(compiling):
+    path = disk._library(b"key", ("shapes.py",))
+    path.parent.mkdir(parents=True)
+    path.write_bytes(b"not a shared library")
+    assert disk.compiled(b"key", NAMES, ("shapes.py",)) is None and not path.exists()
+
+
+@needs_compiler
+def test_one_compiler_runs_at_a_time(compiling):
+    compile_wave(b"one")
+    compile_wave(b"two")
+    assert len(disk._COMPILING) == 1 and disk.finish_compiling(timeout=120)
+    compile_wave(b"two")  # the first is done
+    assert disk.finish_compiling(timeout=120) and disk.compiled(b"two", NAMES, ("shapes.py",)) is not None

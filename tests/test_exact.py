@@ -1,6 +1,7 @@
 """The exact (condensed) solver: end-to-end scenes, limits, re-planning, and no false certificate."""
 
 import itertools
+import shutil
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -400,12 +401,12 @@ def test_a_new_planner_of_the_same_structure_shares_the_nlps_and_another_structu
     alone = first.solve()
     assert alone.certified
     moved = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.48, 0.01, 0.04], 0.1)])))
-    assert moved.solve().certified and moved._nlps._built is first._nlps._built
+    assert moved.solve().certified and moved._nlps._terms is first._nlps._terms
     bounded = Planner(Problem(line3d, safe, epsilon=0.2))
-    assert bounded._nlps._built is not first._nlps._built
+    assert bounded._nlps._terms is not first._nlps._terms
     with ThreadPoolExecutor(1) as pool:  # an NLP holds the data of the solve in progress
         elsewhere = pool.submit(Planner, Problem(line3d, safe)).result()
-    assert elsewhere._nlps._built is not first._nlps._built
+    assert elsewhere._nlps._terms is not first._nlps._terms
     assert bounded.solve().certified
     # the NLP the others used in between is given the first planner's own points again
     again = first.solve(warm=False)
@@ -571,9 +572,54 @@ def test_an_arm_planner_shares_the_nlps_of_its_terms_only():
 
     first, again, elsewhere = planner([0.6, 0.0, 0.3]), planner([0.6, 0.0, 0.3]), planner([0.0, 0.6, 1.5])
     assert all(np.array_equal(a, b) for a, b in zip(first._nlps.kept, again._nlps.kept))
-    assert again._nlps._built is first._nlps._built and again._nlps._point is first._nlps._point
+    assert again._nlps._terms is first._nlps._terms
     assert any(not np.array_equal(a, b) for a, b in zip(first._nlps.kept, elsewhere._nlps.kept))
-    assert elsewhere._nlps._built is not first._nlps._built
+    assert elsewhere._nlps._terms is not first._nlps._terms
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+@pytest.mark.parametrize("arm", [False, True], ids=["point", "arm"])
+def test_a_planner_takes_its_compiled_point_functions_once_done_and_solves_exactly_the_same(
+    arm, line3d, tmp_path, monkeypatch
+):
+    """The point functions of a term set are compiled in the background from its second plan on;
+    the first plan after that takes them and finds, to the last bit, the perturbation that a
+    planner that compiles nothing finds in its third plan. A new process (nothing in memory)
+    loads the library of the term set it ends with when it imposes it."""
+    import cdmp._cache as disk
+    from cdmp.solvers.exact import _nlp
+
+    if arm:
+        safe = JointSafeSet(toy_arm(), world=SafeSet(avoid=[Sphere([0.6, 0.0, 0.3], 0.05)]), blend=0.01)
+        dmp = DMP(n_basis=20).fit(*min_jerk_demo([-1.0, -0.3, 0.8], [1.0, -0.3, 0.8], duration=1.0))
+        problem = Problem(dmp, safe)
+    else:
+        problem = Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)]))
+
+    def new_process():
+        monkeypatch.setattr(_nlp, "_SHARED", _nlp.RecentCache(8))
+        monkeypatch.setattr(disk, "_LOADED", {})
+        monkeypatch.setattr(disk, "_COMPILING", {})
+
+    def three_plans(compile):
+        monkeypatch.setenv("CDMP_COMPILE", compile)
+        monkeypatch.setenv("CDMP_CACHE", str(tmp_path / compile))
+        new_process()
+        planner = Planner(problem)
+        planner.solve(warm=False)
+        assert not disk._COMPILING  # one plan: nothing compiled
+        planner.solve(warm=False)
+        assert disk.finish_compiling(timeout=120)
+        assert not planner._nlps._terms.native  # taken by the next plan only
+        return planner, planner.solve(warm=False)
+
+    (plain, slow), (fast, quick) = three_plans("0"), three_plans("1")
+    assert fast._nlps._terms.native and not plain._nlps._terms.native and slow.certified
+    assert np.array_equal(slow.zeta, quick.zeta)
+    new_process()
+    again = Planner(problem)
+    again.solve(warm=False)
+    assert again._nlps._terms.native
 
 
 # ------------------------------------------------------------------ screened dense checks

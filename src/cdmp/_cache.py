@@ -1,6 +1,6 @@
 """cdmp's two caches, the only ones: values kept in memory by a process (:class:`RecentCache`,
-the least recently used dropped first), and arrays kept on disk for every process
-(:func:`cached`).
+the least recently used dropped first), and files kept on disk for every process: arrays
+(:func:`cached`) and compiled CasADi functions (:func:`compiled`).
 
 The one on disk is for what depends only on a problem's structure. ``cdmp solve`` runs in a new
 process each time, and the sensitivities of a DMP (its responses to each weight on the dense grid)
@@ -13,6 +13,12 @@ asked, are kept the same way (:func:`cached_functions`), serialized. A wrong or 
 only mislead a solver, never a certificate, which integrates the motion and evaluates ``h`` itself:
 the one array it reads from here, RK4's responses on its two grids (:func:`mapped`), is used only
 when the sum of its words saved with it checks.
+
+The exact method's point functions of a robot arm are evaluated by CasADi's virtual machine about
+ten times slower than as compiled C: a process that plans with the same functions a second time
+(a re-plan) has them compiled by the system's C compiler in the background (:func:`compile_later`)
+into a shared library in the same folder, which this and every later process then loads
+(:func:`compiled`). The library computes exactly what the functions compute; only solvers call it.
 """
 
 from __future__ import annotations
@@ -20,6 +26,9 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import shutil
+import subprocess
+import sys
 import tempfile
 from collections import OrderedDict
 from pathlib import Path
@@ -88,12 +97,12 @@ def _version(code):
     return version.digest()
 
 
-def _path(key, code):
+def _path(key, code, suffix=".npy"):
     """The file of ``key`` made by the modules ``code``, or ``None`` without a cache."""
     base = folder()
     if base is None:
         return None
-    return base / f"{hashlib.sha256(_version(tuple(code)) + key).hexdigest()[:40]}.npy"
+    return base / f"{hashlib.sha256(_version(tuple(code)) + key).hexdigest()[:40]}{suffix}"
 
 
 def _save(path, value):
@@ -122,7 +131,7 @@ def _bound(base, limit=None):
     limit = MAX_BYTES if limit is None else limit
     files = []
     for entry in os.scandir(base):
-        if entry.name.endswith(".npy") and entry.is_file():
+        if entry.name.endswith((".npy", ".so", ".c", ".tmp")) and entry.is_file():
             info = entry.stat()
             files.append((info.st_mtime_ns, info.st_size, entry.path))
     total = sum(size for _, size, _ in files)
@@ -217,3 +226,143 @@ def mapped(key, compute, shape, code=("dmp.py",)):
         _save(path, np.concatenate([value, check.view(float)]))
     value.flags.writeable = False
     return value
+
+
+# ---------------------------------------------------------------------------------- compiled
+COMPILER_FLAGS = ("-O1", "-ffp-contract=off", "-shared", "-fPIC")
+"""How :func:`compile_later` compiles: on a Gen3's point functions, ``-O1`` made them 9-15 times
+faster than CasADi's virtual machine (``-O0``: 2.5-4.6 times) and took 11 s of one core (``-O0``
+4 s)."""
+_LOADED = {}
+"""The compiled functions a process loaded, by their library's path."""
+_COMPILING = {}
+"""The compilers a process started, by the path of the library each one makes."""
+
+
+def _compiler():
+    """The C compiler: ``$CC``, else ``cc`` on the ``PATH``; ``None`` where there is none, on a
+    system that is not POSIX, or with ``CDMP_COMPILE=0``. Looked up once per setting."""
+    env = os.environ
+    return _find_compiler(env.get("CDMP_COMPILE"), env.get("CC") or "cc", env.get("PATH"))
+
+
+@functools.lru_cache(maxsize=8)
+def _find_compiler(setting, cc, search):
+    if setting == "0" or os.name != "posix":
+        return None
+    return shutil.which(cc, path=search)
+
+
+def _library(key, code):
+    """The path of the library of the functions under ``key`` (bytes) made by the modules
+    ``code``, for this CasADi, compiler and flags; ``None`` without a cache or a compiler."""
+    cc = _compiler()
+    if cc is None or not enabled():
+        return None
+    return _library_at(key, tuple(code), cc, folder())
+
+
+@functools.lru_cache(maxsize=64)
+def _library_at(key, code, cc, base):
+    """:func:`_library` in the folder ``base`` (hashing an arm's key, its function serialized,
+    took 0.3 ms a plan)."""
+    import casadi as ca
+
+    return _path(
+        b"\0".join([key, ca.__version__.encode(), cc.encode(), *map(str.encode, COMPILER_FLAGS)]), code, ".so"
+    )
+
+
+def compiled(key, names, code):
+    """The CasADi functions ``names`` compiled by :func:`compile_later` under ``key`` (bytes)
+    with the modules ``code``, loaded from the cache folder; ``None`` if no process has
+    compiled them yet, or without a cache or a compiler. Loaded once per process."""
+    import casadi as ca
+
+    path = _library(key, code)
+    if path is None:
+        return None
+    if path not in _LOADED:
+        if not path.exists():
+            return None
+        try:
+            _LOADED[path] = tuple(ca.external(name, str(path)) for name in names)
+        except RuntimeError:  # not a library of these functions: made again
+            path.unlink(missing_ok=True)
+            return None
+        _used(path)
+    return _LOADED[path]
+
+
+def compile_later(key, serialized, derive, code):
+    """Begin compiling the CasADi functions ``derive(f)`` of the function ``f`` serialized as
+    ``serialized`` (text) into the library that :func:`compiled` loads under ``key`` (bytes)
+    with the modules ``code``, unless it exists or a compiler this process started is still at
+    work (one at a time: the machine's other cores are the solver's). ``derive`` names a
+    function as ``"module:name"``, which must make the same functions as the process that
+    evaluates them. Only writing ``serialized`` is done here: a process of its own
+    (:func:`_build`) derives the functions, generates their C code (serializing a Gen3's derived
+    functions took 0.1 s, generating their code 0.4 s) and compiles it, finishes even after this
+    one exits, and renames the library into place when it is whole, so a reader never loads a
+    partial one. A failure leaves no library, and the functions are then evaluated as before."""
+    path = _library(key, code)
+    if path is None or path in _LOADED or path.exists():
+        return
+    if path in _COMPILING or any(p.poll() is None for p in _COMPILING.values()):
+        return
+    stem = path.parent / f"cdmp_{path.stem}_{os.getpid()}"
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _bound(path.parent)
+        stem.with_suffix(".casadi.tmp").write_text(serialized)
+    except OSError:
+        return
+    _COMPILING[path] = subprocess.Popen(
+        [sys.executable, "-m", "cdmp._cache", _compiler(), str(stem), str(path), derive, *COMPILER_FLAGS],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+
+
+def _build(cc, stem, library, derive, *flags):
+    """Make the library ``library`` of the functions ``derive`` (``"module:name"``) makes of the
+    serialized CasADi function in ``stem.casadi.tmp``: their C code generated to ``stem.c``,
+    compiled by ``cc`` with ``flags`` to a temporary file, renamed into place; every other file
+    removed. Exit status 0 if the library was made."""
+    import importlib
+
+    import casadi as ca
+
+    stem = Path(stem)
+    serialized, source, partial = (stem.with_suffix(s) for s in (".casadi.tmp", ".c", ".so.tmp"))
+    made = 1
+    try:
+        module, name = derive.split(":")
+        functions = getattr(importlib.import_module(module), name)(
+            ca.Function.deserialize(serialized.read_text())
+        )
+        generator = ca.CodeGenerator(source.name, {"with_header": False})
+        for f in functions:
+            generator.add(f)
+        generator.generate(f"{source.parent}{os.sep}")
+        made = subprocess.run([cc, *flags, str(source), "-o", str(partial)], check=False).returncode
+        if made == 0:
+            os.replace(partial, library)
+    except (OSError, RuntimeError, ValueError, ImportError, AttributeError):
+        made = 1
+    finally:
+        for leftover in (serialized, source, partial):
+            leftover.unlink(missing_ok=True)
+    return made
+
+
+def finish_compiling(timeout=None):
+    """Wait up to ``timeout`` seconds (default: no limit) for each compiler this process started
+    (:func:`compile_later`) to finish, for a benchmark of the compiled functions; whether every
+    one finished and made its library."""
+    return all(c.wait(timeout=timeout) == 0 for c in _COMPILING.values())
+
+
+if __name__ == "__main__":  # a compiler's process (compile_later)
+    sys.exit(_build(*sys.argv[1:]))

@@ -10,7 +10,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from ..._cache import RecentCache, cached_functions
+from ..._cache import RecentCache, cached_functions, compile_later, compiled
 from ...problem import ViaPoint
 from .._status import Outcome, SolverStatus, status_of
 from ._oracle import _Oracle, differentiated
@@ -19,8 +19,8 @@ _TIGHT = 0.995
 """Factor on the deviation bound, the limits and the target tolerances where the NLP imposes them:
 the dense check and :meth:`Problem.violations` accept them up to the bound itself."""
 _SHARED = RecentCache(8)
-"""The point function and the NLPs by capacity of each problem structure (:func:`structure_key`),
-shared by the planners of a thread: a new planner of a known structure builds nothing."""
+"""The :class:`_Terms` of each problem structure (:func:`structure_key`) and term set, shared by
+the planners of a thread: a new planner of a known structure builds nothing."""
 ZETA_BOUND = 20.0
 """Bound on every entry of ``zeta``, in units of :func:`zeta_unit`: solutions of the experiments
 stay below 1, and without a bound a start whose linearisation is poor (the nominal motion through
@@ -139,6 +139,10 @@ def target_function(d):
 _CODE = ("shapes.py", "safe_set.py", "solvers/exact/_nlp.py", "solvers/exact/_oracle.py")
 """The modules that make the point function and its derivatives (their cache key on disk)."""
 _KNOWN = RecentCache(16)
+POINT_NAMES = ("point_0", "point_1", "point_2")
+"""The names of the :func:`differentiated` functions of :func:`point_function`."""
+DERIVE = "cdmp.solvers.exact._oracle:differentiated"
+"""What a compiler's process makes of a point function (:func:`~cdmp._cache.compile_later`)."""
 """The point and target functions' derivatives read or made by this process, by their key on disk
 (:func:`_known`)."""
 
@@ -214,6 +218,55 @@ def zeta_unit(problem):
     return max(dmp.alpha_z * dmp.beta_z * problem.scale, float(np.abs(dmp.weights).max()))
 
 
+class _Terms:
+    """The point function's :func:`differentiated` functions of one term set (a safe set's
+    structure, or the terms of an arm imposed) and the NLPs built on them, by capacity (the
+    :data:`KEPT_NLPS` last used).
+
+    The functions are CasADi's, evaluated by its virtual machine, until a compiled library of them
+    exists (:func:`~cdmp._cache.compiled`): loaded when the term set is made if a process compiled
+    it before, else compiled in the background once a second plan uses the term set (a planner
+    that re-plans, or a new one of a known structure), and taken by the first plan after the
+    library is done. The NLPs are then built on the compiled functions.
+
+    Parameters
+    ----------
+    name : bytes
+        The term set's functions, as the compiled library's key.
+    make : callable
+        ``make() -> (value, first, second)``, the functions (when not compiled).
+    source : callable
+        ``source() -> str``, the point function serialized, which they are derived from
+        (:data:`DERIVE`) for the compiler.
+    """
+
+    def __init__(self, name, make, source):
+        self.name, self.plans, self.built, self._plan = name, 0, RecentCache(KEPT_NLPS), None
+        self._source = source
+        self.point = compiled(name, POINT_NAMES, _CODE)
+        self.native = self.point is not None
+        """Whether :attr:`point` are the compiled functions."""
+        if not self.native:
+            self.point = make()
+
+    def used(self, plan):
+        """Count the plan ``plan`` (a token, one per plan) if it is a new one; whether the
+        functions were just replaced by their compiled form (the NLPs built on the others are
+        dropped)."""
+        if plan is None or plan is self._plan:
+            return False
+        self.plans, self._plan = self.plans + 1, plan
+        if self.native:
+            return False
+        fast = compiled(self.name, POINT_NAMES, _CODE)
+        if fast is None:
+            if self.plans >= 2:
+                compile_later(self.name, self._source(), DERIVE, _CODE)
+            return False
+        self.point, self.native, self.built = fast, True, RecentCache(KEPT_NLPS)
+        return True
+
+
 @dataclass
 class _Built:
     """One NLP: its oracle (the callbacks), the CasADi problem and its solvers by (name, warm)."""
@@ -259,6 +312,7 @@ class NLPs:
             self.kept = problem.safe_set.terms_near(y, responses.t[rows], TERM_REACH)
         self._target = known_target_function(problem.dmp.n_dims)
         self.capacity, self.row_capacity, self.oracle, self._current = 0, 0, None, None
+        self._plan = None  # the token of the plan in progress (:meth:`planned`)
         self._impose(self.kept)
         self.deadline, self.time_out = np.inf, None
         """``time.perf_counter()`` at which the solve in progress stops, and how a run it stops ends."""
@@ -274,14 +328,26 @@ class NLPs:
         if kept is not None:
             fun = point_function(problem, problem.safe_set.casadi_function(kept))
             key += (fun.serialize(),)
+        if fun is None:
+            name, made = repr(point_key(problem)).encode(), lambda: known_point_function(problem)
+            source = lambda: point_function(problem).serialize()  # noqa: E731
+        else:
+            name, made, source = key[-1].encode(), lambda: differentiated(fun), lambda: key[-1]
 
         def make():
-            return (known_point_function(problem) if fun is None else differentiated(fun)), RecentCache(
-                KEPT_NLPS
-            )
+            return _Terms(name, made, source)
 
-        self._point, self._built = _SHARED.get(key, make)
-        self.n_c = self._point[0].size1_out(0)
+        self._terms = _SHARED.get(key, make)
+        self._terms.used(self._plan)
+        self.n_c = self._terms.point[0].size1_out(0)
+
+    def planned(self):
+        """A plan begins: the term set imposed, and each one imposed later in the plan, counts
+        it (:meth:`_Terms.used`); the NLP in use is built again if its functions were just
+        replaced by their compiled form."""
+        self._plan = object()
+        if self._terms.used(self._plan) and self.oracle is not None:
+            self.use(self.capacity)
 
     def widen(self, task, Z, idx):
         """Impose, besides the terms and bounds imposed, the terms within :data:`TERM_REACH`
@@ -356,7 +422,7 @@ class NLPs:
         are :class:`_Oracle` callbacks, so building takes no symbolic differentiation and the
         point data change without a rebuild."""
         rows = capacity(len(self.rows))
-        self._current = self._built.get((slots, rows), lambda: self._build(slots, rows))
+        self._current = self._terms.built.get((slots, rows), lambda: self._build(slots, rows))
         self.oracle = self._current.oracle
         self.solver(self.nlp_solvers[0], warm=False)
         self.capacity, self.row_capacity = slots, rows
@@ -364,7 +430,13 @@ class NLPs:
     def _build(self, capacity, n_rows):
         dmp = self.problem.dmp
         oracle = _Oracle(
-            self._point, self._target, dmp.n_basis, dmp.n_dims, capacity, len(targets(self.problem)), n_rows
+            self._terms.point,
+            self._target,
+            dmp.n_basis,
+            dmp.n_dims,
+            capacity,
+            len(targets(self.problem)),
+            n_rows,
         )
         z = ca.MX.sym("z", dmp.n_basis * dmp.n_dims)
         return _Built(oracle, {"x": z, "f": ca.sumsqr(z), "g": oracle.g(z)}, {})
