@@ -263,6 +263,22 @@ def test_tail_lower_bound_is_a_lower_bound_of_h_over_the_ball_and_all_future_tim
     assert_tail_lower_bound_holds(safe, rng.uniform(-1, 1, 3), rng.uniform(0, 2), radius, rng)
 
 
+@pytest.mark.parametrize("moving_inside", [False, True])
+def test_tail_lower_bounds_of_many_balls_at_once_are_each_balls_own(moving_inside):
+    rng = np.random.default_rng(3)
+    inside = Box([0.0, 0.0, 0.0], [3.0, 3.0, 3.0])
+    safe = SafeSet(
+        avoid=[Moving(MOVABLE[0], [1.0, -0.5, 0.2]), Sphere([0.4, 0.1, -0.3], 0.2), MOVABLE[1]],
+        stay_inside=[Moving(inside, [0.01, 0, 0]) if moving_inside else inside],
+        blend=0.05,
+        margin=0.01,
+    )
+    centers, radii = rng.uniform(-1, 1, (30, 3)), rng.uniform(0, 0.3, 30)
+    each = [safe.tail_lower_bound(c, 0.7, r) for c, r in zip(centers, radii)]
+    np.testing.assert_allclose(safe.tail_lower_bound(centers, 0.7, radii), each, rtol=1e-15, atol=1e-15)
+    assert np.all(np.isinf(each)) == moving_inside
+
+
 def test_tail_lower_bound_is_tight_for_a_static_sphere():
     safe = SafeSet(avoid=[Sphere([0.0, 0.0], 1.0)], margin=0.1)
     assert safe.tail_lower_bound(np.array([3.0, 0.0]), 0.0, 0.5) == pytest.approx(3.0 - 1.0 - 0.1 - 0.5)

@@ -296,11 +296,11 @@ def compiled(key, names, code):
 
 def compile_later(key, serialized, derive, code):
     """Begin compiling the CasADi functions ``derive(f)`` of the function ``f`` serialized as
-    ``serialized`` (text) into the library that :func:`compiled` loads under ``key`` (bytes)
+    ``serialized()`` (text; called only to begin) into the library that :func:`compiled` loads under ``key`` (bytes)
     with the modules ``code``, unless it exists or a compiler this process started is still at
     work (one at a time: the machine's other cores are the solver's). ``derive`` names a
     function as ``"module:name"``, which must make the same functions as the process that
-    evaluates them. Only writing ``serialized`` is done here: a process of its own
+    evaluates them. Only writing ``serialized()`` is done here: a process of its own
     (:func:`_build`) derives the functions, generates their C code (serializing a Gen3's derived
     functions took 0.1 s, generating their code 0.4 s) and compiles it, finishes even after this
     one exits, and renames the library into place when it is whole, so a reader never loads a
@@ -314,15 +314,15 @@ def compile_later(key, serialized, derive, code):
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         _bound(path.parent)
-        stem.with_suffix(".casadi.tmp").write_text(serialized)
+        stem.with_suffix(".casadi.tmp").write_text(serialized())
+        _COMPILING[path] = subprocess.Popen(
+            [sys.executable, "-m", "cdmp._cache", _compiler(), str(stem), str(path), derive, *COMPILER_FLAGS],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
     except OSError:
-        return
-    _COMPILING[path] = subprocess.Popen(
-        [sys.executable, "-m", "cdmp._cache", _compiler(), str(stem), str(path), derive, *COMPILER_FLAGS],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+        stem.with_suffix(".casadi.tmp").unlink(missing_ok=True)
 
 
 def _build(cc, stem, library, derive, *flags):

@@ -337,9 +337,7 @@ class JointSafeSet:
         C = C.T
         blocks = [np.array([side * (q[0, j] - b) - radius for j, side, b in self._limits])]
         if self.world is not None:
-            # one call per sphere: a safe set's tail bound is of a single point
-            world = [self.world.tail_lower_bound(c, t0, L * radius) for c, L in zip(C, self._L)]
-            blocks.append(np.array(world) - self._radii)
+            blocks.append(self.world.tail_lower_bound(C, t0, self._L * radius) - self._radii)
         if len(self._pairs):
             i, j = self._pairs[:, 0], self._pairs[:, 1]
             term = pair_distance(NUMPY, list(C[i].T), list(C[j].T), self._radii[i] + self._radii[j])

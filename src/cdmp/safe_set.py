@@ -251,15 +251,20 @@ class SafeSet:
         return self._casadi
 
     def tail_lower_bound(self, center, t0, radius):
-        """Lower bound of ``h(x, t)`` over the ball ``|x - center| <= radius`` for all ``t >= t0``.
+        """Lower bound of ``h(x, t)`` over the ball ``|x - center| <= radius`` for all ``t >= t0``:
+        a float for one ball (``center`` of shape (d,)), or one per ball for ``center`` of shape
+        (n, d) and ``radius`` a float or of shape (n,) (shape (n,)).
 
         Uses ``smin >= min - k/6`` per fold, the 1-Lipschitz property in ``x``, and for moving
         shapes the closest approach of their bounding sphere. Stay-inside shapes must be static
         (a moving one is given ``-inf``: the motion cannot be proved to stay inside it forever).
         """
+        X = np.asarray(center, dtype=float)
         values = []
         for shape, sign in self._terms:
             if sign < 0 and shape.speed > 0:
-                return -np.inf
-            values.append(sign * shape.min_distance_after(center, t0))
-        return min(values) - (len(values) - 1) * self.blend / 6.0 - self.margin - radius
+                values = [np.full(X.shape[:-1], -np.inf)]
+                break
+            values.append(sign * np.asarray(shape.min_distance_after(X, t0)))
+        bound = np.min(values, axis=0) - (len(self._terms) - 1) * self.blend / 6.0 - self.margin - radius
+        return bound if X.ndim > 1 else float(bound)

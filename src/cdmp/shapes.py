@@ -127,8 +127,11 @@ class Shape:
         return None
 
     def min_distance_after(self, x, t0):
-        """Lower bound of ``inf_{t >= t0} sdf(x, t)`` for a point ``x`` of shape (dim,)."""
-        return float(self(np.asarray(x, float)[None, :])[0])
+        """Lower bound of ``inf_{t >= t0} sdf(x, t)`` for a point ``x`` of shape (dim,) (a float),
+        or for each of the points ``x`` of shape (n, dim) (shape (n,))."""
+        X = np.asarray(x, float)
+        d = self(X.reshape(-1, self.dim))
+        return d if X.ndim > 1 else float(d[0])
 
     def __repr__(self):
         args = inspect.signature(type(self).__init__).parameters
@@ -420,10 +423,13 @@ class Moving(Shape):
         return self.shape.bounding_sphere()
 
     def min_distance_after(self, x, t0):
-        """Lower bound of ``inf_{t >= t0} sdf(x, t)`` for a point ``x`` of shape (dim,)."""
+        """Lower bound of ``inf_{t >= t0} sdf(x, t)`` for a point ``x`` of shape (dim,) (a float),
+        or for each of the points ``x`` of shape (n, dim) (shape (n,))."""
         c, rho = self.shape.bounding_sphere()
         v = self.velocity
-        r0 = np.asarray(x, float) - c - v * t0
+        X = np.asarray(x, float)
+        r0 = X.reshape(-1, self.dim) - c - v * t0  # (n, dim)
         vv = float(v @ v)
-        s = 0.0 if vv == 0 else max(0.0, float(r0 @ v) / vv)
-        return float(np.linalg.norm(r0 - s * v)) - rho
+        s = np.zeros(len(r0)) if vv == 0 else np.maximum(0.0, r0 @ v / vv)
+        d = np.sqrt(np.sum((r0 - s[:, None] * v) ** 2, axis=1)) - rho
+        return d if X.ndim > 1 else float(d[0])

@@ -261,7 +261,7 @@ class _Terms:
         fast = compiled(self.name, POINT_NAMES, _CODE)
         if fast is None:
             if self.plans >= 2:
-                compile_later(self.name, self._source(), DERIVE, _CODE)
+                compile_later(self.name, self._source, DERIVE, _CODE)
             return False
         self.point, self.native, self.built = fast, True, RecentCache(KEPT_NLPS)
         return True
