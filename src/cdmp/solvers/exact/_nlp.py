@@ -344,10 +344,12 @@ class NLPs:
     def planned(self):
         """A plan begins: the term set imposed, and each one imposed later in the plan, counts
         it (:meth:`_Terms.used`); the NLP in use is built again if its functions were just
-        replaced by their compiled form."""
+        replaced by their compiled form. Whether it was."""
         self._plan = object()
-        if self._terms.used(self._plan) and self.oracle is not None:
+        rebuilt = self._terms.used(self._plan) and self.oracle is not None
+        if rebuilt:
             self.use(self.capacity)
+        return rebuilt
 
     def widen(self, task, Z, idx):
         """Impose, besides the terms and bounds imposed, the terms within :data:`TERM_REACH`

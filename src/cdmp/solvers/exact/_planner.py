@@ -118,13 +118,13 @@ class Planner:
         # the first solve's reported time includes the planner's construction: so does its limit
         deadline = t_call + limit - (self.build_s if self._nlps.oracle is None else 0.0)
         self._nlps.deadline, self._nlps.time_out = deadline, time_limit_status(limit)
-        # building: the first solve's NLP, or a re-plan's switch to compiled functions
+        # building: the first solve's NLP, or a re-plan's NLP on compiled functions (else none)
         tb = time.perf_counter()
         first = self._nlps.oracle is None
-        self._nlps.planned()
+        rebuilt = self._nlps.planned()
         if first:
             self._nlps.use(capacity(len(self.coarse)))
-        build_s = (self.build_s if first else 0.0) + time.perf_counter() - tb
+        build_s = (self.build_s if first else 0.0) + (time.perf_counter() - tb if first or rebuilt else 0.0)
         # the new task (its derived values, its nominal motion) is the solve's own work
         t_start = time.perf_counter()
         task = Task(self._task(goal, start, safe_set), self.R, self.coarse)
