@@ -21,6 +21,11 @@ the dense check and :meth:`Problem.violations` accept them up to the bound itsel
 _SHARED = RecentCache(8)
 """The :class:`_Terms` of each problem structure (:func:`structure_key`) and term set, shared by
 the planners of a thread: a new planner of a known structure builds nothing."""
+_SERIALIZED = RecentCache(32)
+"""An arm's point function of a term set and its serialized form (the key of its :class:`_Terms`),
+by the problem structure, the robot object (kept alive by the key, so that no other robot takes
+its ``id``) and the term indices: building and serializing them took 8 ms of every new planner's
+build on a Gen3."""
 ZETA_BOUND = 20.0
 """Bound on every entry of ``zeta``, in units of :func:`zeta_unit`: solutions of the experiments
 stay below 1, and without a bound a start whose linearisation is poor (the nominal motion through
@@ -203,6 +208,11 @@ class Target(NamedTuple):
     spec: np.ndarray
 
 
+def _serialized(fun):
+    """``(fun, its serialized form)``."""
+    return fun, fun.serialize()
+
+
 def capacity(n_points):
     """Slots of the NLP for ``n_points``, rounded up to a multiple of 8: unused slots cost every
     evaluation and every QP, and IPOPT keeps their rows in its KKT system, so a solve should not
@@ -322,20 +332,25 @@ class NLPs:
         # once per term set (differentiating or serializing a Gen3's for each size took 5 ms a
         # time) and shared within a thread (an NLP holds the data of the solve in progress): a
         # new planner of a known structure builds nothing. An arm's terms imposed change from
-        # task to task, so its functions are known by their serialized form, not the structure
+        # task to task, so its functions are known by their serialized form, not the structure;
+        # that form is found once per robot and term set (:data:`_SERIALIZED`)
         problem, fun = self.problem, None
         key = (threading.get_ident(), structure_key(problem))
         if kept is not None:
-            fun = point_function(problem, problem.safe_set.casadi_function(kept))
-            key += (fun.serialize(),)
-        if fun is None:
-            name, made = repr(point_key(problem)).encode(), lambda: known_point_function(problem)
-            source = lambda: point_function(problem).serialize()  # noqa: E731
-        else:
-            name, made, source = key[-1].encode(), lambda: differentiated(fun), lambda: key[-1]
+            indices = tuple(np.asarray(k, dtype=np.int64).tobytes() for k in kept)
+            fun, text = _SERIALIZED.get(
+                key + (problem.safe_set.robot, indices),
+                lambda: _serialized(point_function(problem, problem.safe_set.casadi_function(kept))),
+            )
+            key += (text,)
 
         def make():
-            return _Terms(name, made, source)
+            if fun is None:
+                source = lambda: point_function(problem).serialize()  # noqa: E731
+                return _Terms(
+                    repr(point_key(problem)).encode(), lambda: known_point_function(problem), source
+                )
+            return _Terms(key[-1].encode(), lambda: differentiated(fun), lambda: key[-1])
 
         self._terms = _SHARED.get(key, make)
         self._terms.used(self._plan)
