@@ -190,7 +190,7 @@ class Planner:
             yield from (Start(f"detour {i}", g) for i, g in enumerate(guesses, 1))
 
         def fresh():
-            detours_first = task.blocked and not _in_joint_space(task.problem)
+            detours_first = not _in_joint_space(task.problem) and task.blocked  # an arm never asks
             yield from itertools.chain(*((detours(), nominal) if detours_first else (nominal, detours())))
 
         solver, fallbacks = self.nlp_solvers[0], self.nlp_solvers[1:]
