@@ -173,7 +173,7 @@ def wave():
 
 
 def compile_wave(key=b"key", code=("shapes.py",)):
-    disk.compile_later(key, wave().serialize, DERIVE, code)
+    disk.compile_later(key, wave().serialize(), DERIVE, code)
 
 
 @pytest.fixture

@@ -577,34 +577,43 @@ def test_an_arm_planner_shares_the_nlps_of_its_terms_only():
     assert elsewhere._nlps._terms is not first._nlps._terms
 
 
-@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
-@pytest.mark.parametrize("arm", [False, True], ids=["point", "arm"])
-def test_a_planner_takes_its_compiled_point_functions_once_done_and_solves_exactly_the_same(
-    arm, line3d, tmp_path, monkeypatch
-):
-    """The point functions of a term set are compiled in the background from its second plan on;
-    the first plan after that takes them and finds, to the last bit, the perturbation that a
-    planner that compiles nothing finds in its third plan. A new process (nothing in memory)
-    loads the library of the term set it ends with when it imposes it."""
+@pytest.fixture
+def fresh_compiling(tmp_path, monkeypatch):
+    """A new process's state (nothing in memory), a cache folder of its own and a compiler
+    allowed (the test session turns it off): ``fresh_compiling(setting)`` starts one."""
     import cdmp._cache as disk
     from cdmp.solvers.exact import _nlp
 
-    if arm:
-        safe = JointSafeSet(toy_arm(), world=SafeSet(avoid=[Sphere([0.6, 0.0, 0.3], 0.05)]), blend=0.01)
-        dmp = DMP(n_basis=20).fit(*min_jerk_demo([-1.0, -0.3, 0.8], [1.0, -0.3, 0.8], duration=1.0))
-        problem = Problem(dmp, safe)
-    else:
-        problem = Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)]))
-
-    def new_process():
-        monkeypatch.setattr(_nlp, "_SHARED", _nlp.RecentCache(8))
-        monkeypatch.setattr(disk, "_LOADED", {})
-        monkeypatch.setattr(disk, "_COMPILING", {})
-
-    def three_plans(compile):
+    def start(compile="1"):
         monkeypatch.setenv("CDMP_COMPILE", compile)
         monkeypatch.setenv("CDMP_CACHE", str(tmp_path / compile))
-        new_process()
+        monkeypatch.setattr(_nlp, "_SHARED", _nlp.RecentCache(8))
+        monkeypatch.setattr(_nlp, "_SERIALIZED", _nlp.RecentCache(32))
+        monkeypatch.setattr(disk, "_LOADED", {})
+        monkeypatch.setattr(disk, "_COMPILING", {})
+        return disk
+
+    return start
+
+
+def arm_problem():
+    safe = JointSafeSet(toy_arm(), world=SafeSet(avoid=[Sphere([0.6, 0.0, 0.3], 0.05)]), blend=0.01)
+    dmp = DMP(n_basis=20).fit(*min_jerk_demo([-1.0, -0.3, 0.8], [1.0, -0.3, 0.8], duration=1.0))
+    return Problem(dmp, safe)
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_an_arm_planner_takes_its_compiled_point_functions_once_done_and_solves_exactly_the_same(
+    fresh_compiling,
+):
+    """An arm's point functions of a term set are compiled in the background from its second
+    plan on; the first plan after that takes them and finds, to the last bit, the perturbation
+    that a planner that compiles nothing finds in its third plan. A new process (nothing in
+    memory) loads the library of the term set it ends with when it imposes it."""
+    problem = arm_problem()
+
+    def three_plans(compile):
+        disk = fresh_compiling(compile)
         planner = Planner(problem)
         planner.solve(warm=False)
         assert not disk._COMPILING  # one plan: nothing compiled
@@ -616,10 +625,18 @@ def test_a_planner_takes_its_compiled_point_functions_once_done_and_solves_exact
     (plain, slow), (fast, quick) = three_plans("0"), three_plans("1")
     assert fast._nlps._terms.native and not plain._nlps._terms.native and slow.certified
     assert np.array_equal(slow.zeta, quick.zeta)
-    new_process()
+    disk = fresh_compiling("1")  # a new process, the library on disk
     again = Planner(problem)
     again.solve(warm=False)
-    assert again._nlps._terms.native
+    assert again._nlps._terms.native and not disk._COMPILING
+
+
+def test_a_point_planner_never_compiles(line3d, fresh_compiling):
+    disk = fresh_compiling("1")
+    planner = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])))
+    for _ in range(3):
+        assert planner.solve(warm=False).certified
+    assert not disk._COMPILING and not planner._nlps._terms.native
 
 
 # ------------------------------------------------------------------ screened dense checks

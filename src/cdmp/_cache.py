@@ -16,7 +16,7 @@ when the sum of its words saved with it checks.
 
 The exact method's point functions of a robot arm are evaluated by CasADi's virtual machine about
 ten times slower than as compiled C: a process that plans with the same functions a second time
-(a re-plan) has them compiled by the system's C compiler in the background (:func:`compile_later`)
+(a re-plan, or a new planner of a known arm structure) has them compiled by the system's C compiler in the background (:func:`compile_later`)
 into a shared library in the same folder, which this and every later process then loads
 (:func:`compiled`). The library computes exactly what the functions compute; only solvers call it.
 """
@@ -296,11 +296,11 @@ def compiled(key, names, code):
 
 def compile_later(key, serialized, derive, code):
     """Begin compiling the CasADi functions ``derive(f)`` of the function ``f`` serialized as
-    ``serialized()`` (text; called only to begin) into the library that :func:`compiled` loads under ``key`` (bytes)
+    ``serialized`` (text) into the library that :func:`compiled` loads under ``key`` (bytes)
     with the modules ``code``, unless it exists or a compiler this process started is still at
     work (one at a time: the machine's other cores are the solver's). ``derive`` names a
     function as ``"module:name"``, which must make the same functions as the process that
-    evaluates them. Only writing ``serialized()`` is done here: a process of its own
+    evaluates them. Only writing ``serialized`` is done here: a process of its own
     (:func:`_build`) derives the functions, generates their C code (serializing a Gen3's derived
     functions took 0.1 s, generating their code 0.4 s) and compiles it, finishes even after this
     one exits, and renames the library into place when it is whole, so a reader never loads a
@@ -314,7 +314,7 @@ def compile_later(key, serialized, derive, code):
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         _bound(path.parent)
-        stem.with_suffix(".casadi.tmp").write_text(serialized())
+        stem.with_suffix(".casadi.tmp").write_text(serialized)
         _COMPILING[path] = subprocess.Popen(
             [sys.executable, "-m", "cdmp._cache", _compiler(), str(stem), str(path), derive, *COMPILER_FLAGS],
             stdin=subprocess.DEVNULL,

@@ -233,27 +233,29 @@ class _Terms:
     structure, or the terms of an arm imposed) and the NLPs built on them, by capacity (the
     :data:`KEPT_NLPS` last used).
 
-    The functions are CasADi's, evaluated by its virtual machine, until a compiled library of them
-    exists (:func:`~cdmp._cache.compiled`): loaded when the term set is made if a process compiled
-    it before, else compiled in the background once a second plan uses the term set (a planner
-    that re-plans, or a new one of a known structure), and taken by the first plan after the
-    library is done. The NLPs are then built on the compiled functions.
+    An arm's functions are CasADi's, evaluated by its virtual machine, until a compiled library of
+    them exists (:func:`~cdmp._cache.compiled`): loaded when the term set is made if a process
+    compiled it before, else compiled in the background once a second plan uses the term set (a
+    planner that re-plans, or a new one of a known structure), and taken by the first plan after
+    the library is done. The NLPs are then built on the compiled functions. A point's functions
+    are never compiled: its warm plans were no faster measurably (wall hop 3.3 against 3.4 ms,
+    sphere 4.4 against 4.9 ms a re-plan, within the machine's noise), and looking for a library
+    cost every new process 0.1-0.5 ms.
 
     Parameters
     ----------
-    name : bytes
-        The term set's functions, as the compiled library's key.
     make : callable
         ``make() -> (value, first, second)``, the functions (when not compiled).
-    source : callable
-        ``source() -> str``, the point function serialized, which they are derived from
-        (:data:`DERIVE`) for the compiler.
+    serialized : str, optional
+        An arm's point function serialized, which they are derived from (:data:`DERIVE`): the key
+        of their library, and what its compiler gets. ``None``: never compiled.
     """
 
-    def __init__(self, name, make, source):
-        self.name, self.plans, self.built, self._plan = name, 0, RecentCache(KEPT_NLPS), None
-        self._source = source
-        self.point = compiled(name, POINT_NAMES, _CODE)
+    def __init__(self, make, serialized=None):
+        self.plans, self.built, self._plan = 0, RecentCache(KEPT_NLPS), None
+        self._serialized = serialized
+        self.name = None if serialized is None else serialized.encode()
+        self.point = None if self.name is None else compiled(self.name, POINT_NAMES, _CODE)
         self.native = self.point is not None
         """Whether :attr:`point` are the compiled functions."""
         if not self.native:
@@ -266,12 +268,12 @@ class _Terms:
         if plan is None or plan is self._plan:
             return False
         self.plans, self._plan = self.plans + 1, plan
-        if self.native:
+        if self.native or self.name is None:
             return False
         fast = compiled(self.name, POINT_NAMES, _CODE)
         if fast is None:
             if self.plans >= 2:
-                compile_later(self.name, self._source, DERIVE, _CODE)
+                compile_later(self.name, self._serialized, DERIVE, _CODE)
             return False
         self.point, self.native, self.built = fast, True, RecentCache(KEPT_NLPS)
         return True
@@ -346,11 +348,8 @@ class NLPs:
 
         def make():
             if fun is None:
-                source = lambda: point_function(problem).serialize()  # noqa: E731
-                return _Terms(
-                    repr(point_key(problem)).encode(), lambda: known_point_function(problem), source
-                )
-            return _Terms(key[-1].encode(), lambda: differentiated(fun), lambda: key[-1])
+                return _Terms(lambda: known_point_function(problem))
+            return _Terms(lambda: differentiated(fun), key[-1])
 
         self._terms = _SHARED.get(key, make)
         self._terms.used(self._plan)
