@@ -16,9 +16,10 @@ when the sum of its words saved with it checks.
 
 The exact method's point functions of a robot arm are evaluated by CasADi's virtual machine about
 ten times slower than as compiled C: a process that plans with the same functions a second time
-(a re-plan, or a new planner of a known arm structure) has them compiled by the system's C compiler in the background (:func:`compile_later`)
-into a shared library in the same folder, which this and every later process then loads
-(:func:`compiled`). The library computes exactly what the functions compute; only solvers call it.
+(a re-plan, or a new planner of a known arm structure) has them compiled by the system's C
+compiler in the background (:func:`compile_later`) into a shared library in the same folder, which
+this and every later process then loads (:func:`compiled`). The library computes exactly what the
+functions compute; only solvers call it.
 """
 
 from __future__ import annotations

@@ -144,12 +144,12 @@ def target_function(d):
 _CODE = ("shapes.py", "safe_set.py", "solvers/exact/_nlp.py", "solvers/exact/_oracle.py")
 """The modules that make the point function and its derivatives (their cache key on disk)."""
 _KNOWN = RecentCache(16)
+"""The point and target functions' derivatives read or made by this process, by their key on disk
+(:func:`_known`)."""
 POINT_NAMES = ("point_0", "point_1", "point_2")
 """The names of the :func:`differentiated` functions of :func:`point_function`."""
 DERIVE = "cdmp.solvers.exact._oracle:differentiated"
 """What a compiler's process makes of a point function (:func:`~cdmp._cache.compile_later`)."""
-"""The point and target functions' derivatives read or made by this process, by their key on disk
-(:func:`_known`)."""
 
 
 def point_key(problem):
