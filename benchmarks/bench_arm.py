@@ -9,8 +9,8 @@ the process (it also builds the CasADi functions of the robot and differentiates
 seconds spent waiting for the compiler that a second plan starts (the point functions compiled in
 the background, ``cdmp._cache``; 0 when an earlier run left their library in the cache, ``-``
 with ``--no-compile``), the median of ``--repeats`` plans each by a new Planner (the functions
-kept) with its build / solve / certify parts, SQP iterations and CPU time, the median of the warm re-plans (four moves of 5 cm,
-each from the previous solution; wall and CPU time), the slowest one's CPU time (a re-plan whose
+kept) with its build / solve / certify parts, SQP iterations and CPU time, the median of the
+warm re-plans (four moves of 5 cm, each from the previous solution; wall and CPU time), the slowest one's CPU time (a re-plan whose
 previous solution the SQP cannot repair tries the nominal motion next) and how many certified; with
 ``--collocation`` one collocation plan (n = 50) per scene and the ratio of its total to the exact
 plan's.
