@@ -208,11 +208,6 @@ class Target(NamedTuple):
     spec: np.ndarray
 
 
-def _serialized(fun):
-    """``(fun, its serialized form)``."""
-    return fun, fun.serialize()
-
-
 def capacity(n_points):
     """Slots of the NLP for ``n_points``, rounded up to a multiple of 8: unused slots cost every
     evaluation and every QP, and IPOPT keeps their rows in its KKT system, so a solve should not
@@ -253,7 +248,6 @@ class _Terms:
 
     def __init__(self, make, serialized=None):
         self.plans, self.built, self._plan = 0, RecentCache(KEPT_NLPS), None
-        self._serialized = serialized
         self.name = None if serialized is None else serialized.encode()
         self.point = None if self.name is None else compiled(self.name, POINT_NAMES, _CODE)
         self.native = self.point is not None
@@ -273,7 +267,7 @@ class _Terms:
         fast = compiled(self.name, POINT_NAMES, _CODE)
         if fast is None:
             if self.plans >= 2:
-                compile_later(self.name, self._serialized, DERIVE, _CODE)
+                compile_later(self.name, self.name.decode(), DERIVE, _CODE)
             return False
         self.point, self.native, self.built = fast, True, RecentCache(KEPT_NLPS)
         return True
@@ -339,11 +333,13 @@ class NLPs:
         problem, fun = self.problem, None
         key = (threading.get_ident(), structure_key(problem))
         if kept is not None:
+
+            def serialized():
+                made = point_function(problem, problem.safe_set.casadi_function(kept))
+                return made, made.serialize()
+
             indices = tuple(np.asarray(k, dtype=np.int64).tobytes() for k in kept)
-            fun, text = _SERIALIZED.get(
-                key + (problem.safe_set.robot, indices),
-                lambda: _serialized(point_function(problem, problem.safe_set.casadi_function(kept))),
-            )
+            fun, text = _SERIALIZED.get(key + (problem.safe_set.robot, indices), serialized)
             key += (text,)
 
         def make():
