@@ -210,11 +210,11 @@ class Scene:
 def resample(t, q, rate=1000.0):
     """The motion at ``rate`` Hz or finer (its own samples kept): ``t_fine`` (N,), ``q_fine`` (N, d),
     a cubic spline through the samples where they are coarser."""
-    from scipy.interpolate import CubicSpline
-
     t, q = np.asarray(t, float), np.asarray(q, float)
     if len(t) < 2 or np.max(np.diff(t)) <= 1.0 / rate + 1e-12:
         return t, q
+    from scipy.interpolate import CubicSpline  # imported when needed: 0.7 s in a new process
+
     fine = np.union1d(np.arange(t[0], t[-1], 1.0 / rate), t)
     return fine, CubicSpline(t, q, axis=0)(fine)
 
@@ -304,14 +304,18 @@ def execute_motion(robot, t, q, qd, qdd, obstacles=(), kp=400.0, kd=40.0, dt=1e-
         ``min_distance`` (m) and ``where`` of the executed motion, ``t`` (N,), ``q`` (N, n_joints).
     """
     import mujoco
-    from scipy.interpolate import CubicSpline
 
     scene = Scene(robot, obstacles, distmax)
     m, d = scene.model, scene.data
     m.opt.timestep = dt
     t = np.asarray(t, float)
     steps = np.arange(t[0], t[-1] + 0.5 * dt, dt)
-    q_ref = CubicSpline(t, q, axis=0)(steps)
+    if len(steps) == len(t) and np.allclose(steps, t, rtol=0.0, atol=1e-12):
+        q_ref = np.asarray(q, float)  # already at the control rate (check_plan's samples)
+    else:
+        from scipy.interpolate import CubicSpline  # imported when needed: 0.7 s in a new process
+
+        q_ref = CubicSpline(t, q, axis=0)(steps)
     qd_ref = np.column_stack([np.interp(steps, t, c) for c in np.asarray(qd, float).T])
     qdd_ref = np.column_stack([np.interp(steps, t, c) for c in np.asarray(qdd, float).T])
     iq, iv = scene.qpos_index, scene.dof_index

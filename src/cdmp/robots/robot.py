@@ -11,6 +11,7 @@ its axis cover it (every point of the capsule is within ``tool_radius`` of the a
 from __future__ import annotations
 
 import functools
+import importlib.util
 import json
 from importlib import resources
 from pathlib import Path
@@ -267,11 +268,14 @@ def load_robot(
     fixed_joints : list of str, optional
         URDF joints to treat as fixed (for a URDF: every joint that is not one of the arm's).
     """
+    # trimesh is only imported where a cover is generated (its import takes about a second), but a
+    # missing extra is reported here, before anything else
     try:
         import mujoco  # noqa: F401
-        import trimesh  # noqa: F401
     except ImportError:
         raise ImportError(_model.INSTALL_HINT) from None
+    if importlib.util.find_spec("trimesh") is None:
+        raise ImportError(_model.INSTALL_HINT)
     spec = _model.BUILTIN.get(str(model))
     if spec is not None:
         name, path = str(model), spec["file"]()
