@@ -144,7 +144,10 @@ def screen(
             short &= ~below[pending // (n // groups)]
         # the windows (left, right) holding a sample whose bound is short: split each
         lo, hi = left[short], right[short]
-        new = np.unique(lo[:, None] + (hi - lo)[:, None] * np.arange(1, split) // split)
+        # sorted without repeats (not np.unique: its first call imports numpy.ma, 20 ms of an
+        # arm's first plan in a new process)
+        new = lo[:, None] + (hi - lo)[:, None] * np.arange(1, split) // split
+        new = np.array(sorted(set(new.ravel().tolist())), dtype=int)
         new = new[~evaluated[new]]
         pending = pending[np.isin(left, lo) & np.isin(right, hi)] if new.size else pending[:0]
     return Screening(lower, values, evaluated)

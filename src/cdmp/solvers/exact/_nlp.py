@@ -377,7 +377,11 @@ class NLPs:
             R, rows = task.R, slice(None, None, TERM_STRIDE)
             y = task.nominal[0][rows] - R.Phi[rows] @ Z
             near = task.problem.safe_set.terms_near(y, R.t[rows], TERM_REACH)
-            kept = tuple(np.union1d(k, n) for k, n in zip(self.kept, near))
+            # the union, sorted (not np.union1d: its first call imports numpy.ma, 20 ms of a plan)
+            kept = tuple(
+                np.array(sorted(set(np.asarray(k).tolist()) | set(np.asarray(n).tolist())), dtype=int)
+                for k, n in zip(self.kept, near)
+            )
             if any(len(g) > len(k) for g, k in zip(kept, self.kept)):
                 self.kept = kept
                 self._impose(kept)
