@@ -8,9 +8,9 @@ is exactly affine in ``(cos q_j, sin q_j)``::
 
 because a rotation by ``q`` about the unit axis ``a`` is ``R(q) = a a^T + cos q (I - a a^T) +
 sin q [a]_x`` (Rodrigues). ``T_k = T_parent(k) L_k`` then gives every frame. These two products
-build CasADi expressions of one configuration (``q`` of shape (n_joints, 1)), entry by entry with
-constant zero factors skipped so that the graphs stay as small as a hand-expanded formula and
-CasADi takes their derivatives exactly; and numpy arrays of ``n`` configurations (``q`` of shape
+build CasADi expressions of one configuration (``q`` of shape (n_joints, 1)), as products with
+sparse constant matrices so that constant zero factors are skipped, the graphs stay as small as a
+hand-expanded formula and CasADi takes their derivatives exactly; and numpy arrays of ``n`` configurations (``q`` of shape
 (n, n_joints)), each product over whole arrays, since a Python step per entry cost about 1 ms a
 call whatever ``n``.
 """
@@ -23,34 +23,6 @@ import casadi as ca
 import numpy as np
 
 from cdmp.shapes import NUMPY
-
-
-def _zero(x):
-    return isinstance(x, float) and x == 0.0
-
-
-def _sum(terms):
-    terms = [t for t in terms if not _zero(t)]
-    if not terms:
-        return 0.0
-    out = terms[0]
-    for t in terms[1:]:
-        out = out + t
-    return out
-
-
-def _times(a, b):
-    if _zero(a) or _zero(b):
-        return 0.0
-    if isinstance(a, float) and a == 1.0:
-        return b
-    if isinstance(b, float) and b == 1.0:
-        return a
-    return a * b
-
-
-def _constant(x):
-    return float(x) if x != 0.0 else 0.0
 
 
 def skew(a):
@@ -122,46 +94,35 @@ class Chain:
         Returns
         -------
         list of (R, p), one per link
-            ``R`` a 3 x 3 nested list and ``p`` a list of 3, each entry an (n,) array (views of
-            :meth:`frame_array`) or a CasADi scalar.
+            numpy: ``R`` a 3 x 3 nested list and ``p`` a list of 3, each entry an (n,) array (views
+            of :meth:`frame_array`); CasADi: ``R`` (3, 3) and ``p`` (3, 1) expressions.
         """
         if ns is NUMPY:
             return [(list(list(row) for row in T[:, :3]), list(T[:, 3])) for T in self.frame_array(q)]
+        # products of SX matrices with sparse constants: CasADi makes one node per product of
+        # structural nonzeros, so the graph is the entry-by-entry one with zero factors skipped,
+        # at the cost of a few calls per link instead of one per entry (27 ms of a Gen3's cover)
         trig = {j: (ca.cos(q[j]), ca.sin(q[j])) for j in range(self.n_joints)}
         out = []
         for k in range(len(self.names)):
-            M = self.local[k]
+            M = [ca.sparsify(ca.DM(self.local[k, i])) for i in range(3)]
             if self.joint[k] < 0:
-                L = [[_constant(M[0, r, s]) for s in range(4)] for r in range(3)]
+                L = ca.SX(M[0])
             else:
                 c, s_ = trig[int(self.joint[k])]
-                L = [
-                    [
-                        _sum(
-                            [
-                                _constant(M[0, r, s]),
-                                _times(_constant(M[1, r, s]), c),
-                                _times(_constant(M[2, r, s]), s_),
-                            ]
-                        )
-                        for s in range(4)
-                    ]
-                    for r in range(3)
-                ]
+                L = M[0] + M[1] * c + M[2] * s_
             if self.parent[k] < 0:
-                out.append(([row[:3] for row in L], [row[3] for row in L]))
+                out.append((L[:, :3], L[:, 3]))
                 continue
             Rp, pp = out[self.parent[k]]
-            R = [[_sum([_times(Rp[r][i], L[i][s]) for i in range(3)]) for s in range(3)] for r in range(3)]
-            p = [_sum([_times(Rp[r][i], L[i][3]) for i in range(3)] + [pp[r]]) for r in range(3)]
-            out.append((R, p))
+            out.append((ca.mtimes(Rp, L[:, :3]), ca.mtimes(Rp, L[:, 3]) + pp))
         return out
 
     def frame_array(self, q):
         """The poses of :meth:`frames` for numpy, as one array: the same ``L_k = M0 + M1 cos q_j +
         M2 sin q_j`` and ``T_k = T_parent(k) L_k``, each step for all links or all configurations
-        in one product (the CasADi path spells out the entries to skip constant zeros; here a zero
-        factor adds an exact zero, so the values agree to rounding).
+        in one product (the CasADi path's sparse products skip constant zeros; here a zero factor
+        adds an exact zero, so the values agree to rounding).
 
         Parameters
         ----------
@@ -206,11 +167,15 @@ class Chain:
         if ns is NUMPY:
             return LinkPoints(link, local_points).placed(self.frame_array(q)).transpose(2, 1, 0)
         frames = self.frames(ns, q)
-        rows = []
-        for k, x in zip(link, local_points):
-            R, p = frames[int(k)]
-            rows.append([_sum([_times(R[r][i], float(x[i])) for i in range(3)] + [p[r]]) for r in range(3)])
-        return ca.vertcat(*[ca.horzcat(*row) for row in rows])
+        link, local_points = np.asarray(link, dtype=int), np.asarray(local_points, dtype=float).reshape(-1, 3)
+        out = [None] * len(link)
+        for k in sorted(set(link.tolist())):  # every point of a link in one product
+            on = np.flatnonzero(link == k)
+            R, p = frames[k]
+            placed = ca.mtimes(R, ca.sparsify(ca.DM(local_points[on].T))) + ca.repmat(p, 1, len(on))
+            for i, column in zip(on, ca.horzsplit(placed)):
+                out[i] = column.T
+        return ca.vertcat(*out)
 
     def speed_bound(self, link, local_points, above=None):
         """Bound ``L_i >= ||d p_i / d q||_2`` over all ``q`` for points fixed in links; with
