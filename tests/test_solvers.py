@@ -98,3 +98,36 @@ def test_the_worst_violation_lies_in_the_violated_stretch_around_the_smallest_h(
     last = len(h) - 1 if stretch[1] is None else stretch[1] - 1
     assert (found.worst, found.first, found.last) == (worst, stretch[0], last)
     assert _worst_violation(unsolvable, R, nominal, h) is found  # kept for the same task
+
+
+def _attempts(statuses):
+    """An ``attempt`` for :func:`first_certified` whose starts end certified with ``statuses`` (by
+    start name), and the list of the starts it was called on."""
+    from types import SimpleNamespace
+
+    tried = []
+
+    def attempt(start):
+        tried.append(start.name)
+        status = statuses[start.name]
+        return SimpleNamespace(
+            certified=True,
+            solver={"status": status, "success": status == "success", "iterations": 1},
+            certificate=SimpleNamespace(lower_bound=0.01),
+            timing={"build_s": 0.0, "certify_s": 0.0},
+        )
+
+    return attempt, tried
+
+
+@pytest.mark.parametrize(("first", "tried"), [("relaxed", 1), ("success", 1), ("iteration_limit", 2)])
+def test_the_search_stops_at_the_first_certified_motion_whose_solver_converged_even_with_the_rate_relaxed(
+    first, tried
+):
+    from cdmp.solvers.shared import Start, first_certified
+
+    attempt, names = _attempts({"nominal": first, "detour 1": "success"})
+    starts = [Start("nominal", None), Start("detour 1", None)]
+    used = first_certified(starts, attempt, time.perf_counter())
+    assert len(names) == tried
+    assert used.solver["start_used"] == ("nominal" if tried == 1 else "detour 1")
