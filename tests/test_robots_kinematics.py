@@ -186,3 +186,24 @@ def test_gen3_flange_agrees_with_the_published_dh_table_to_half_a_millimetre():
     flange = robot.tool_point(NUMPY, Q)
     dh = np.array([gen3_dh_flange(q) for q in Q])
     assert np.max(np.linalg.norm(flange - dh, axis=1)) < 5e-4
+
+
+def test_links_of_two_trees_have_the_base_as_their_common_ancestor_and_its_speed_bound():
+    from cdmp.robots.kinematics import Chain, local_coefficients
+
+    # two one-joint arms on the base (links 0 and 1), a fixed link on the second (2)
+    turn = local_coefficients(np.eye(3), [0.0, 0.0, 0.1], axis=[0, 0, 1], point=[0, 0, 0])
+    fixed = local_coefficients(np.eye(3), [0.2, 0.0, 0.0])
+    chain = Chain(
+        names=["a", "b", "b_tip"],
+        parent=np.array([-1, -1, 1]),
+        joint=np.array([0, 1, -1]),
+        local=np.stack([turn, turn, fixed]),
+        joint_axis=np.array([[0.0, 0.0, 1.0]] * 2),
+        joint_point=np.zeros((2, 3)),
+    )
+    assert chain.common_ancestor(2, 1) == 1
+    assert chain.common_ancestor(0, 2) == -1
+    bound = chain.speed_bound([2], [[0.0, 0.0, 0.0]], above=[chain.common_ancestor(0, 2)])
+    assert bound == pytest.approx(chain.speed_bound([2], [[0.0, 0.0, 0.0]]))  # the whole walk: 0.2
+    assert bound == pytest.approx([0.2])

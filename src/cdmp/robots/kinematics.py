@@ -235,12 +235,13 @@ class Chain:
         return out
 
     def common_ancestor(self, a, b):
-        """The deepest link that is ``a`` or an ancestor of it and ``b`` or an ancestor of it."""
+        """The deepest link that is ``a`` or an ancestor of it and ``b`` or an ancestor of it;
+        -1 (the base frame) if there is none (links of two trees, each attached to the base)."""
         up = set()
         while a >= 0:
             up.add(a)
             a = int(self.parent[a])
-        while b not in up:
+        while b >= 0 and b not in up:
             b = int(self.parent[b])
         return b
 
