@@ -167,3 +167,38 @@ def test_the_cover_never_claims_more_clearance_than_the_real_meshes(name):
         assert np.all(cover[clear] <= real[clear] + 1e-6)
         near += np.sum(clear & (real < 0.05))
     assert near > 10  # the comparison is made where it matters, close to the arm
+
+
+@pytest.mark.parametrize("name", ["kinova_gen3", "panda"])
+def test_the_pairs_left_unevaluated_leave_the_least_distances_and_where_they_are_unchanged(name):
+    from cdmp.robots.ik import REST
+    from cdmp.robots.mujoco_check import Scene, resample
+
+    robot = load_robot(name)
+    q0 = np.asarray(REST[name], float)
+    q1 = q0 + np.array([0.8, -0.4, 0.5, 0.6, -0.5, 0.4, 0.3])
+    # 3001 poses: more than one chunk of _Least
+    t, q, _, _ = reach(q0, np.clip(q1, robot.lower, robot.upper), duration=3.0, n=301)
+    mid = robot.tool_point(NUMPY, q[150])[0]
+    # a box near the middle of the path, a ball crossing it sideways and receding, a floor
+    obstacles = [
+        Box(mid + [0.06, 0.0, 0.0], [0.03, 0.03, 0.03]),
+        Moving(Sphere(mid + [0.0, -0.75, 0.0], 0.03), [0.0, 0.5, 0.0]),
+        HalfSpace([0, 0, 1], -0.02),
+    ]
+    report = check_motion(robot, t, q, obstacles)
+    # every pair at every 1 kHz sample
+    scene = Scene(robot, obstacles)
+    tf, qf = resample(t, q)
+    every = np.empty((len(tf), len(scene.pairs)))
+    for n in range(len(tf)):
+        scene.pose(qf[n], tf[n])
+        every[n] = scene.distances()
+    # the least distance is on the motion, not on the resting arm the receding ball leaves behind
+    assert report["where"]["t"] <= tf[-1]
+    k = scene.n_obstacle_pairs
+    assert report["min_obstacle_distance"] == every[:, :k].min()
+    assert report["min_self_distance"] == every[:, k:].min()
+    n, p = np.unravel_index(np.argmin(every), every.shape)
+    assert report["min_distance"] == every[n, p]
+    assert report["where"] == {"t": float(tf[n]), "geoms": list(scene.pair_name(p))}

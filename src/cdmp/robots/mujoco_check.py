@@ -143,35 +143,34 @@ class Scene:
 
     def distances(self, pairs=None):
         """Signed distance of every checked pair (or of the ``pairs`` indices) at the current
-        ``data`` state, shape (n_pairs,)."""
+        ``data`` state, shape (n_pairs,): the measure that :class:`_Least` takes only where it
+        may matter (its tests compare the two)."""
         import mujoco
 
         m, d = self.model, self.data
         chosen = self.pairs if pairs is None else [self.pairs[k] for k in pairs]
         return np.array([mujoco.mj_geomDistance(m, d, g, h, self.distmax, None) for g, h in chosen])
 
-    def hold(self, q, t_end, max_samples=20000):
-        """The arm held at ``q`` after ``t_end`` while the moving obstacles go on: the times of the
-        hold and the distance of every pair there, shapes (N,), (N, n_pairs) (N = 0 without moving
-        obstacles).
+    def hold(self, q, t_end, least, max_samples=20000):
+        """The arm held at ``q`` after ``t_end`` while the moving obstacles go on: its poses are
+        added to ``least`` (:class:`_Least`); returns the time the hold lasts until (``t_end``
+        without moving obstacles).
 
         A moving obstacle's centre travels the straight line ``p0 + v t``, so once it is farther
         from the base than the held arm's reach plus its own bounding radius plus ``distmax``, and
         receding, no pair can come within ``distmax`` again: the hold lasts until every moving
         obstacle is there, sampled every millimetre of the fastest one's travel (the resolution of
-        a 1 kHz replay of an arm moving at 1 m/s). Only the moving obstacles' pairs change; the
-        others keep their value at ``t_end``.
+        a 1 kHz replay of an arm moving at 1 m/s). Only the moving obstacles' pairs change, so
+        ``least`` evaluates the others no more.
         """
         m, d = self.model, self.data
         self.pose(q, 0.0)
-        static = self.distances()
         arm = sorted({g for g, _ in self.pairs[: self.n_obstacle_pairs]})
         reach = max((np.linalg.norm(d.geom_xpos[g]) + m.geom_rbound[g] for g in arm), default=0.0)
-        until, speed, geoms = t_end, 0.0, set()
+        until, speed = t_end, 0.0
         for mocap, _, v in self.moving:
             body = int(np.flatnonzero(m.body_mocapid == mocap)[0])
             for o in np.flatnonzero(m.geom_bodyid == body):
-                geoms.add(int(o))
                 vv = float(v @ v)
                 if vv == 0.0:
                     continue
@@ -185,19 +184,17 @@ class Scene:
                     until = max(until, t_near + np.sqrt(reach_o**2 - gap**2) / np.sqrt(vv))
                 speed = max(speed, np.sqrt(vv))
         if until <= t_end:
-            return np.empty(0), np.empty((0, len(self.pairs)))
+            return float(t_end)
         n = (
             int(min(max_samples, np.ceil((until - t_end) * speed / 1e-3)))
             if np.isfinite(until)
             else max_samples
         )
         times = t_end + (np.arange(1, n + 1) / n) * (min(until, t_end + 3600.0) - t_end)
-        changing = [k for k, (g, h) in enumerate(self.pairs) if g in geoms or h in geoms]
-        dist = np.tile(static, (n, 1))
-        for i, tk in enumerate(times):
+        for tk in times:
             self.pose(q, tk)
-            dist[i, changing] = self.distances(changing)
-        return times, dist
+            least.add(tk)
+        return float(times[-1])
 
     def pose(self, q, t):
         import mujoco
@@ -205,6 +202,111 @@ class Scene:
         self.data.qpos[self.qpos_index] = q
         self.place(t)
         mujoco.mj_kinematics(self.model, self.data)
+
+
+SLACK = 1e-6
+"""Metres by which a pair's bound may exceed the least distance of its kind and the pair still be
+evaluated (:class:`_Least`): room for the rounding of MuJoCo's distances, far below any clearance."""
+CHUNK = 2048
+"""Poses :class:`_Least` keeps before it walks them."""
+PROBE = 256
+"""Every ``PROBE``-th pose of a chunk has every pair evaluated before the walk (:class:`_Least`),
+so that the least distances the walk compares with are near their final values from the start."""
+
+
+class _Least:
+    """The least distance of the obstacle pairs and of the self pairs of a :class:`Scene` over a
+    sequence of its poses (:meth:`add`, each after its kinematics), and where each is, evaluating
+    a pair only at the poses where it may be below the least of its kind.
+
+    Between two poses every point of a geom moves at most its origin's displacement plus
+    ``||R' - R||_F`` (at least the spectral norm of the change of its rotation) times its bounding
+    radius (MuJoCo's ``geom_rbound``), and the signed distance of two geoms changes by at most
+    what their points move. So, pair by pair, after a pose where it was evaluated, the poses whose
+    bound (its value less what its geoms moved since) is at least the least distance of its kind
+    found so far are skipped: the least distances, and where they are, equal those of evaluating
+    every pair at every pose. (A plane has no bounding radius: a pair with one that turns, which
+    no obstacle here does, is evaluated at every pose.) On the Gen3 wall hop's 9 s motion it
+    evaluates 1.7 % of its 37 pairs at its 9001 poses (the replay: 0.46 -> 0.20 s).
+
+    Attributes
+    ----------
+    best : list of 2
+        ``(distance, t, pair index)`` of the obstacle pairs and of the self pairs, ``distance``
+        ``inf`` for a kind without pairs (final once :meth:`done`).
+    """
+
+    def __init__(self, scene):
+        import mujoco
+
+        pairs = np.array(scene.pairs, dtype=int).reshape(-1, 2)
+        self.scene, self.pairs = scene, pairs
+        self.geoms = np.array(sorted(set(pairs.ravel().tolist())), dtype=int)
+        column = {g: i for i, g in enumerate(self.geoms.tolist())}
+        self.columns = np.array([column[g] for g in pairs.ravel().tolist()], dtype=int).reshape(-1, 2)
+        self.kind = (np.arange(len(pairs)) >= scene.n_obstacle_pairs).astype(int)
+        self.rbound = np.array(scene.model.geom_rbound, dtype=float)[self.geoms]
+        self.best = [(np.inf, np.inf, -1), (np.inf, np.inf, -1)]
+        self._bound = np.full(len(pairs), -np.inf)  # of each pair's distance at the last pose walked
+        self._last = None  # (X, R) of the last pose walked
+        self._data = mujoco.MjData(scene.model)  # the scene's own data is left to its caller
+        size = len(self.geoms)
+        self._t, self._X, self._R = np.empty(CHUNK), np.empty((CHUNK, size, 3)), np.empty((CHUNK, size, 9))
+        self._n = 0
+
+    def add(self, t):
+        """The scene's current pose, at time ``t``."""
+        d, k = self.scene.data, self._n
+        self._t[k], self._X[k], self._R[k] = t, d.geom_xpos[self.geoms], d.geom_xmat[self.geoms]
+        self._n += 1
+        if self._n == CHUNK:
+            self._walk()
+
+    def done(self):
+        """Walk the poses added since the last walk; returns :attr:`best`."""
+        self._walk()
+        return self.best
+
+    def _distance(self, p, j):
+        """The distance of pair ``p`` at pose ``j`` of the chunk, counted in :attr:`best`."""
+        import mujoco
+
+        d, scene = self._data, self.scene
+        for g, c in zip(self.pairs[p], self.columns[p]):
+            d.geom_xpos[g], d.geom_xmat[g] = self._X[j, c], self._R[j, c]
+        value = mujoco.mj_geomDistance(scene.model, d, *self.pairs[p], scene.distmax, None)
+        kind = self.kind[p]
+        self.best[kind] = min(self.best[kind], (value, float(self._t[j]), int(p)))
+        return value
+
+    def _walk(self):
+        n = self._n
+        if n == 0 or not len(self.pairs):
+            self._n = 0
+            return
+        X, R = self._X[:n], self._R[:n]
+        X0, R0 = (X[0], R[0]) if self._last is None else self._last
+        turn = np.linalg.norm(np.diff(np.concatenate([R0[None], R]), axis=0), axis=2)
+        step = np.linalg.norm(np.diff(np.concatenate([X0[None], X]), axis=0), axis=2) + turn * self.rbound
+        wild = (self.rbound == 0) & (turn > 0).any(axis=0)
+        step[:, wild] = 0.0
+        moved = np.cumsum(step, axis=0)  # (n, geoms): since the last pose walked
+        low = np.full(len(self.pairs), np.inf)
+        for j in range(0, n, PROBE):
+            low = np.minimum(low, [self._distance(p, j) for p in range(len(self.pairs))])
+        for p in np.argsort(low, kind="stable"):
+            a, b = self.columns[p]
+            every = bool(wild[a] or wild[b])
+            C = moved[:, a] + moved[:, b]
+            bound = self._bound[p]  # its bound at pose j is bound - C[j]
+            j = 0 if every else int(np.searchsorted(C, bound - self.best[self.kind[p]][0] - SLACK, "right"))
+            while j < n:
+                bound = self._distance(p, j) + C[j]
+                nxt = np.searchsorted(C, bound - self.best[self.kind[p]][0] - SLACK, "right")
+                j = j + 1 if every else max(j + 1, int(nxt))
+            self._bound[p] = bound - C[-1]
+        self._last = X[-1].copy(), R[-1].copy()
+        self._n = 0
 
 
 def resample(t, q, rate=1000.0):
@@ -219,22 +321,20 @@ def resample(t, q, rate=1000.0):
     return fine, CubicSpline(t, q, axis=0)(fine)
 
 
-def _summary(scene, t, dist):
-    """``dist`` (N, n_pairs) -> the minimum and where it is."""
-    if dist.size == 0:
-        return {
-            "min_distance": float(scene.distmax),
-            "where": None,
-            "min_obstacle_distance": float(scene.distmax),
-            "min_self_distance": float(scene.distmax),
-        }
-    n, k = np.unravel_index(np.argmin(dist), dist.shape)
-    no = scene.n_obstacle_pairs
+def _summary(scene, least):
+    """The minimum distance of ``least`` (:class:`_Least`), of each kind and where it is; a kind
+    without pairs counts as ``distmax``."""
+    best = least.done()
+    obstacle, own = (float(v) if np.isfinite(v) else float(scene.distmax) for v, _, _ in best)
+    where = None
+    if np.isfinite(min(best)[0]):
+        _, t, k = min(best)
+        where = {"t": t, "geoms": list(scene.pair_name(k))}
     return {
-        "min_distance": float(dist[n, k]),
-        "where": {"t": float(t[n]), "geoms": list(scene.pair_name(k))},
-        "min_obstacle_distance": float(dist[:, :no].min()) if no else float(scene.distmax),
-        "min_self_distance": float(dist[:, no:].min()) if dist.shape[1] > no else float(scene.distmax),
+        "min_distance": min(obstacle, own),
+        "where": where,
+        "min_obstacle_distance": obstacle,
+        "min_self_distance": own,
     }
 
 
@@ -260,14 +360,14 @@ def check_motion(robot, t, q, obstacles=(), rate=1000.0, distmax=0.1):
     """
     scene = Scene(robot, obstacles, distmax)
     tf, qf = resample(t, q, rate)
-    dist = np.empty((len(tf), len(scene.pairs)))
+    least = _Least(scene)
     for n in range(len(tf)):
         scene.pose(qf[n], tf[n])
-        dist[n] = scene.distances()
+        least.add(tf[n])
     over = np.maximum(qf - robot.upper, robot.lower - qf)
     n, j = np.unravel_index(np.argmax(over), over.shape)
-    t_hold, d_hold = scene.hold(qf[-1], tf[-1])
-    out = _summary(scene, np.concatenate([tf, t_hold]), np.concatenate([dist, d_hold]))
+    held_until = scene.hold(qf[-1], tf[-1], least)
+    out = _summary(scene, least)
     violation = max(0.0, float(over[n, j]))
     out.update(
         joint_limit_violation=violation,
@@ -276,7 +376,7 @@ def check_motion(robot, t, q, obstacles=(), rate=1000.0, distmax=0.1):
         ok=out["min_distance"] >= 0 and violation == 0,
         rate_hz=float(1.0 / np.max(np.diff(tf))) if len(tf) > 1 else float("inf"),
         n_samples=len(tf),
-        held_until=float(t_hold[-1]) if len(t_hold) else float(tf[-1]),
+        held_until=held_until,
         n_pairs=len(scene.pairs),
         distmax=scene.distmax,
     )
@@ -321,12 +421,12 @@ def execute_motion(robot, t, q, qd, qdd, obstacles=(), kp=400.0, kd=40.0, dt=1e-
     iq, iv = scene.qpos_index, scene.dof_index
     d.qpos[iq], d.qvel[iv] = q_ref[0], qd_ref[0]
     executed = np.empty_like(q_ref)
-    dist = np.empty((len(steps), len(scene.pairs)))
+    least = _Least(scene)
     for n, tn in enumerate(steps):
         scene.place(tn)
         mujoco.mj_forward(m, d)
         executed[n] = d.qpos[iq]
-        dist[n] = scene.distances()
+        least.add(tn)
         d.qacc[:] = 0.0
         d.qacc[iv] = qdd_ref[n] + kp * (q_ref[n] - d.qpos[iq]) + kd * (qd_ref[n] - d.qvel[iv])
         mujoco.mj_inverse(m, d)
@@ -334,7 +434,7 @@ def execute_motion(robot, t, q, qd, qdd, obstacles=(), kp=400.0, kd=40.0, dt=1e-
         d.ctrl[:] = 0.0
         mujoco.mj_step(m, d)
     err = executed - q_ref
-    out = _summary(scene, steps, dist)
+    out = _summary(scene, least)
     out.update(
         tracking_error_max=float(np.abs(err).max()),
         tracking_error_rms=float(np.sqrt(np.mean(err**2))),
