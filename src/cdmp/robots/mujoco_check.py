@@ -210,6 +210,9 @@ evaluated (:class:`_Least`): room for the rounding of MuJoCo's distances, far be
 CHUNK = 2048
 """Poses :class:`_Least` keeps before it walks them."""
 PROBE = 256
+REACH = 10.0
+"""Times ``distmax`` up to which :class:`_Least` resolves distances: reported above ``distmax`` as
+``distmax``, the pairs farther away would be evaluated again at every pose their geoms move."""
 """Every ``PROBE``-th pose of a chunk has every pair evaluated before the walk (:class:`_Least`),
 so that the least distances the walk compares with are near their final values from the start."""
 
@@ -227,7 +230,7 @@ class _Least:
     found so far are skipped: the least distances, and where they are, equal those of evaluating
     every pair at every pose. (A plane has no bounding radius: a pair with one that turns, which
     no obstacle here does, is evaluated at every pose.) On the Gen3 wall hop's 9 s motion it
-    evaluates 1.7 % of its 37 pairs at its 9001 poses (the replay: 0.46 -> 0.20 s).
+    evaluates 1.6 % of its 37 pairs at its 9001 poses (the replay: 0.46 -> 0.20 s).
 
     Attributes
     ----------
@@ -274,9 +277,9 @@ class _Least:
         d, scene = self._data, self.scene
         for g, c in zip(self.pairs[p], self.columns[p]):
             d.geom_xpos[g], d.geom_xmat[g] = self._X[j, c], self._R[j, c]
-        value = mujoco.mj_geomDistance(scene.model, d, *self.pairs[p], scene.distmax, None)
+        value = mujoco.mj_geomDistance(scene.model, d, *self.pairs[p], REACH * scene.distmax, None)
         kind = self.kind[p]
-        self.best[kind] = min(self.best[kind], (value, float(self._t[j]), int(p)))
+        self.best[kind] = min(self.best[kind], (min(value, scene.distmax), float(self._t[j]), int(p)))
         return value
 
     def _walk(self):
