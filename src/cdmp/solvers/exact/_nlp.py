@@ -345,7 +345,7 @@ class NLPs:
         def make():
             if fun is None:
                 return _Terms(lambda: known_point_function(problem))
-            return _Terms(lambda: differentiated(fun), key[-1])
+            return _Terms(lambda: differentiated(fun, serialized=key[-1]), key[-1])
 
         self._terms = _SHARED.get(key, make)
         self._terms.used(self._plan)

@@ -330,12 +330,13 @@ def _flushed(a):
     return a
 
 
-def differentiated(fun, derived=None):
+def differentiated(fun, derived=None, serialized=None):
     """``fun(u, *args) -> c`` with dense outputs: its values ``c`` (the line searches need no
     Jacobian), its first derivatives ``(c, dc/du)``, and its second, the Hessian in ``u`` of
     ``lam . c`` (``lam`` an extra input); for :class:`_Oracle`, which maps them over its points.
-    Differentiated once per function (:data:`_DERIVED`), or ``derived`` taken as them (read from
-    the cache on disk)."""
+    Differentiated once per function (:data:`_DERIVED`, by ``serialized``, the function's
+    serialized form if the caller has it: serializing a Gen3's took 3-5 ms), or ``derived`` taken
+    as them (read from the cache on disk)."""
 
     def differentiate():
         args = [ca.SX.sym(f"a{i}", fun.sparsity_in(i)) for i in range(fun.n_in())]
@@ -348,4 +349,5 @@ def differentiated(fun, derived=None):
         )
         return value, first, second
 
-    return _DERIVED.get(fun.serialize(), (lambda: tuple(derived)) if derived else differentiate)
+    key = fun.serialize() if serialized is None else serialized
+    return _DERIVED.get(key, (lambda: tuple(derived)) if derived else differentiate)
