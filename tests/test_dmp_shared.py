@@ -135,3 +135,18 @@ def test_a_certificate_is_not_changed_by_an_altered_sensitivities_file(cache, mo
         np.save(path, stored)
     new_process(monkeypatch)
     assert certify(dmp, safe_set).to_dict() == want
+
+
+@pytest.mark.parametrize(
+    "swap", [((1, 0), (1, 3)), ((0, 2), (4, 2)), ((0, 1), (5, 3))], ids=["in a row", "in a column", "across"]
+)
+def test_a_mapped_array_whose_file_has_two_words_swapped_is_computed_again(cache, swap):
+    value = np.random.default_rng(2).normal(size=(6, 4))
+    mapped(b"key", lambda: value, (6, 4))
+    (path,) = cache.iterdir()
+    stored = np.load(path)
+    (a, b) = swap
+    stored[a], stored[b] = stored[b], stored[a]  # every word still there: the plain sum checks
+    np.save(path, stored)
+    compute, calls = counting(value)
+    assert np.array_equal(mapped(b"key", compute, (6, 4)), value) and calls == [1]

@@ -12,7 +12,7 @@ constraint point and their derivatives, which depend only on the safe set's shap
 asked, are kept the same way (:func:`cached_functions`), serialized. A wrong or stale file could
 only mislead a solver, never a certificate, which integrates the motion and evaluates ``h`` itself:
 the one array it reads from here, RK4's responses on its two grids (:func:`mapped`), is used only
-when the sum of its words saved with it checks.
+when the sums of its words saved with it check (a damaged, swapped or moved word fails them).
 
 The exact method's point functions of a robot arm are evaluated by CasADi's virtual machine about
 ten times slower than as compiled C: a process that plans with the same functions a second time
@@ -195,18 +195,30 @@ def cached_functions(key, make, code):
 
 
 def _checksum(value):
-    """The sum of the 64-bit words of ``value`` (C-contiguous float64), modulo ``2^64``."""
-    return np.add.reduce(value.view(np.uint64), axis=None)
+    """Sums of the 64-bit words of ``value`` (rows, columns; C-contiguous float64) modulo
+    ``2^64``: of all of them, of each row's times its index + 1 and of each column's times its
+    index + 1, shape (3,). The weighted sums make a file whose words were swapped or moved fail
+    too, which the plain sum would not notice (two passes over the words, 0.1 ms on 3 MB)."""
+    words = value.view(np.uint64)
+    rows, columns = np.add.reduce(words, axis=1), np.add.reduce(words, axis=0)
+    return np.array(
+        [
+            np.add.reduce(rows),
+            np.add.reduce(rows * np.arange(1, len(rows) + 1, dtype=np.uint64)),
+            np.add.reduce(columns * np.arange(1, len(columns) + 1, dtype=np.uint64)),
+        ],
+        dtype=np.uint64,
+    )
 
 
 def mapped(key, compute, shape, code=("dmp.py",)):
     """The float64 array ``compute()`` of ``shape`` (rows, columns), read-only and C-contiguous:
     mapped into memory from the cache if a process saved it under ``key`` (bytes) with the modules
-    ``code`` and this NumPy, and the file holds that shape and the sum of its words, else computed
-    and saved with that sum as a last row.
+    ``code`` and this NumPy, and the file holds that shape and the sums of its words
+    (:func:`_checksum`), else computed and saved with those sums as a last row.
 
     For what a certificate reads: mapping a file costs a new process a few pages, not the
-    computation and the first writes to new memory, and the sum makes a damaged file (or one
+    computation and the first writes to new memory, and the sums make a damaged file (or one
     written by another NumPy, whose ``exp`` may round otherwise) one that is computed again,
     never one that changes what is proved."""
     path = _path(key + np.__version__.encode(), code)
@@ -215,7 +227,8 @@ def mapped(key, compute, shape, code=("dmp.py",)):
             stored = np.asarray(np.load(path, mmap_mode="r"))
             if stored.shape == (shape[0] + 1, shape[1]) and stored.dtype == float:
                 value, check = stored[:-1], stored[-1].view(np.uint64)
-                if check[0] == _checksum(value) and not check[1:].any():
+                k = min(3, len(check))  # the sums that fit in the last row
+                if np.array_equal(check[:k], _checksum(value)[:k]) and not check[k:].any():
                     _used(path)
                     return value
         except (OSError, ValueError, EOFError):
@@ -223,7 +236,7 @@ def mapped(key, compute, shape, code=("dmp.py",)):
     value = np.ascontiguousarray(compute(), dtype=float)
     if path is not None:
         check = np.zeros((1, value.shape[1]), dtype=np.uint64)
-        check[0, 0] = _checksum(value)
+        check[0, :3] = _checksum(value)[: value.shape[1]]
         _save(path, np.concatenate([value, check.view(float)]))
     value.flags.writeable = False
     return value
