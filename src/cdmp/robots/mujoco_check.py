@@ -210,11 +210,11 @@ evaluated (:class:`_Least`): room for the rounding of MuJoCo's distances, far be
 CHUNK = 2048
 """Poses :class:`_Least` keeps before it walks them."""
 PROBE = 256
+"""Every ``PROBE``-th pose of a chunk has every pair evaluated before the walk (:class:`_Least`),
+so that the least distances the walk compares with are near their final values from the start."""
 REACH = 10.0
 """Times ``distmax`` up to which :class:`_Least` resolves distances: reported above ``distmax`` as
 ``distmax``, the pairs farther away would be evaluated again at every pose their geoms move."""
-"""Every ``PROBE``-th pose of a chunk has every pair evaluated before the walk (:class:`_Least`),
-so that the least distances the walk compares with are near their final values from the start."""
 
 
 class _Least:
