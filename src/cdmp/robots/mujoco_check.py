@@ -260,7 +260,9 @@ class _Least:
     def add(self, t):
         """The scene's current pose, at time ``t``."""
         d, k = self.scene.data, self._n
-        self._t[k], self._X[k], self._R[k] = t, d.geom_xpos[self.geoms], d.geom_xmat[self.geoms]
+        self._t[k] = t
+        np.take(d.geom_xpos, self.geoms, axis=0, out=self._X[k])
+        np.take(d.geom_xmat, self.geoms, axis=0, out=self._R[k])
         self._n += 1
         if self._n == CHUNK:
             self._walk()
@@ -427,7 +429,7 @@ def execute_motion(robot, t, q, qd, qdd, obstacles=(), kp=400.0, kd=40.0, dt=1e-
     least = _Least(scene)
     for n, tn in enumerate(steps):
         scene.place(tn)
-        mujoco.mj_forward(m, d)
+        mujoco.mj_kinematics(m, d)  # for the distances: mj_inverse and mj_step compute the rest
         executed[n] = d.qpos[iq]
         least.add(tn)
         d.qacc[:] = 0.0
