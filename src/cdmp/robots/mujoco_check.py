@@ -285,6 +285,8 @@ class _Least:
         return value
 
     def _walk(self):
+        """Each pair through the poses kept, evaluated where its bound falls below the least of
+        its kind (class docstring); the poses are then dropped, the bounds and the last pose kept."""
         n = self._n
         if n == 0 or not len(self.pairs):
             self._n = 0
