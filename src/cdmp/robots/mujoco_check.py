@@ -4,8 +4,9 @@ Nothing here uses cdmp's sphere cover or SDFs: the robot file is loaded with its
 (MuJoCo collides their convex hulls), each obstacle becomes a MuJoCo geom (MjSpec), and
 ``mj_geomDistance`` gives the signed distance of every robot-geom/obstacle pair and of every
 self pair of links that may collide (``robot.self_link_pairs``: adjacent, rigidly joined and the
-SRDF's disabled links left out). Distances above ``distmax`` are not resolved (reported as
-``distmax``), which lets MuJoCo skip far pairs by their bounding spheres.
+SRDF's disabled links left out). Distances above ``distmax`` are reported as ``distmax``; a pair
+is evaluated only at the poses where it may be below the least distance of its kind
+(:class:`_Least`), which gives the same minima as every pair at every pose.
 
 Obstacle geoms: sphere, box (a rounded box is checked as its unrounded box, which contains it),
 capsule, cylinder, half-space (a MuJoCo plane, solid on the side its normal points away from) and
