@@ -131,3 +131,26 @@ def test_the_search_stops_at_the_first_certified_motion_whose_solver_converged_e
     used = first_certified(starts, attempt, time.perf_counter())
     assert len(names) == tried
     assert used.solver["start_used"] == ("nominal" if tried == 1 else "detour 1")
+
+
+def test_a_result_not_certified_says_when_the_demonstration_itself_breaks_the_limits(unsolvable):
+    result = solve(unsolvable, time_limit=1.0)
+    assert not result.certified
+    assert "the demonstrated motion itself breaks the limits (max_speed is exceeded by" in result.message
+    assert "\n" not in result.message
+
+
+def test_a_result_not_certified_within_limits_the_demonstration_keeps_gives_no_such_hint():
+    dmp = DMP().fit(*min_jerk_demo([0, 0, 0], [1, 0, 0], lift=0.05))
+    fast = float(np.abs(dmp.rollout()[2]).max())
+    # a ball on the path that a motion within 1 cm of the nominal one cannot pass: nothing
+    # certifies, and the nominal motion keeps its speed limit
+    problem = Problem(
+        dmp,
+        SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)]),
+        epsilon=0.01,
+        limits=Limits(max_speed=2 * fast),
+    )
+    result = solve(problem, time_limit=1.0)
+    assert not result.certified
+    assert "demonstrated motion itself" not in result.message

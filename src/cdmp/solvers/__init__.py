@@ -52,7 +52,29 @@ def solve(problem, method="exact", time_limit=None, **options):
         from .collocation import solve as run
     else:
         raise FieldError("method", f"must be one of {METHODS}, got {method!r}")
-    return run(problem, time_limit=time_limit, **options)
+    result = run(problem, time_limit=time_limit, **options)
+    if not result.certified:
+        result.message += _limits_hint(problem)
+    return result
+
+
+def _limits_hint(problem):
+    """What the message of a result that is not certified adds when the nominal motion itself
+    breaks a speed or acceleration limit (an arm's data-sheet limits apply unless the scenario
+    sets its own): the demonstration may be too fast for them, whatever the obstacles. On the
+    robot audits, the Gen3 scenes that ended so had nominal motions up to 3.6 times over its
+    acceleration limit."""
+    limits = problem.limits
+    if limits.max_speed is None and limits.max_acceleration is None:
+        return ""
+    t, y, yd, ydd = problem.dmp.rollout(problem.t_end)
+    broken = [b for b in problem.violations(t, y, yd, ydd) if b.startswith(("max_speed", "max_acceleration"))]
+    if not broken:
+        return ""
+    return (
+        f"; the demonstrated motion itself breaks the limits ({'; '.join(broken)}): a slower "
+        "demonstration (a larger tau) or looser limits may be needed"
+    )
 
 
 def time_budget(time_limit, method):
