@@ -669,3 +669,18 @@ def test_screened_dense_checks_find_the_points_and_values_of_h_evaluated_everywh
     np.testing.assert_array_equal(task.nominal_check[1][low], nominal[1][low])
     assert np.all(task.nominal_check[1][~low] >= 2 * problem.delta)
     assert task.blocked == path_is_blocked(problem, planner.R, task.nominal, nominal[1])
+
+
+def test_a_path_under_a_ceiling_and_into_a_ball_is_certified_from_a_detour_both_down_and_sideways():
+    # a generated scene (bench_suite.py --seed 7, 012): a thin workspace whose ceiling is below
+    # the demonstrated lift, and a ball on the path just under it. Down meets the ball, sideways
+    # stays above the ceiling; the nominal motion's SQP stalls and IPOPT cycles
+    dmp = DMP().fit(*min_jerk_demo([0, 0, 0], [0.692, 0, 0], duration=1.0055, lift=[0, 0, 0.0514]))
+    safe = SafeSet(
+        avoid=[Sphere([0.2467, -0.0029, 0.0096], 0.025)],
+        stay_inside=[Box([0.3461, 0, 0], [0.5461, 0.4, 0.0347])],
+        margin=0.005,
+    )
+    result = solve(Problem(dmp, safe, gamma=23.64))
+    assert result.certified, result.message
+    assert result.solver["start_used"].startswith("detour")

@@ -335,6 +335,18 @@ def path_is_blocked(problem, responses, nominal=None, h=None):
     return abs(worst.grad @ v_j) / (v * g) > BLOCKING_COSINE
 
 
+def _turned(directions):
+    """The first of the unit ``directions`` (k, d) turned 45 degrees towards each of the others
+    (the one opposite it left out), unit rows (<= k - 1, d). A stretch under a ceiling and into a
+    ball clears neither downwards (into the ball) nor sideways (still above the ceiling), but
+    both at once: a generated thin workspace with a ball on the path, which collocation certified
+    and the exact method had no detour for."""
+    sums = directions[0] + directions[1:]
+    norms = np.linalg.norm(sums, axis=1)
+    keep = norms > 1e-9
+    return sums[keep] / norms[keep, None]
+
+
 def _smallest_clearings(safe, y, t, directions, amplitudes, level):
     """For each of the ``directions`` (k, d), the smallest of the increasing ``amplitudes`` for
     which ``h(y + a u, t) >= level`` on the whole stretch ``y`` (n, d) at times ``t`` (n,), or
@@ -411,7 +423,9 @@ def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
         set; each displaces the nominal motion, around its worst violation, by ``a u b(t)``: ``u``
         perpendicular to the motion, ``a`` the smallest amplitude on a grid that clears the
         violated stretch, ``b`` a smooth window over that stretch; ``zeta`` is its least-squares
-        fit through the sensitivities. They come in the order of ``a``, smallest first.
+        fit through the sensitivities. They come in the order of ``a``, smallest first. If no
+        ``u`` clears, the first (the gradient's) turned towards each of the others is tried
+        (:func:`_turned`).
     """
     dmp, safe = problem.dmp, problem.safe_set
     R = responses
@@ -423,10 +437,16 @@ def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
     window = slice(a_idx, b_idx + 1)
     amplitudes = problem.scale * _AMPLITUDES
     directions = np.asarray(_perpendicular_directions(v_nom[j], grad))
-    clearing = _smallest_clearings(
-        safe, y_nom[window], R.t[window], directions, amplitudes, 4 * problem.delta
-    )
-    candidates = [(a, u) for a, u in zip(clearing, directions) if a is not None]
+    candidates = []
+    for turn in (False, True):
+        if turn:  # none clears alone: the first turned 45 degrees towards each of the others
+            directions = _turned(directions)
+        clearing = _smallest_clearings(
+            safe, y_nom[window], R.t[window], directions, amplitudes, 4 * problem.delta
+        )
+        candidates = [(a, u) for a, u in zip(clearing, directions) if a is not None]
+        if candidates:
+            break
     if not candidates:
         return
     ramp = max(0.1 * dmp.tau, 0.5 * (R.t[b_idx] - R.t[a_idx]))
