@@ -166,16 +166,7 @@ class Chain:
         """
         if ns is NUMPY:
             return LinkPoints(link, local_points).placed(self.frame_array(q)).transpose(2, 1, 0)
-        frames = self.frames(ns, q)
-        link, local_points = np.asarray(link, dtype=int), np.asarray(local_points, dtype=float).reshape(-1, 3)
-        out = [None] * len(link)
-        for k in sorted(set(link.tolist())):  # every point of a link in one product
-            on = np.flatnonzero(link == k)
-            R, p = frames[k]
-            placed = ca.mtimes(R, ca.sparsify(ca.DM(local_points[on].T))) + ca.repmat(p, 1, len(on))
-            for i, column in zip(on, ca.horzsplit(placed)):
-                out[i] = column.T
-        return ca.vertcat(*out)
+        return LinkPoints(link, local_points).placed_casadi(self.frames(ns, q))
 
     def speed_bound(self, link, local_points, above=None):
         """Bound ``L_i >= ||d p_i / d q||_2`` over all ``q`` for points fixed in links; with
@@ -267,3 +258,15 @@ class LinkPoints:
         for k, on, X in self._groups:
             out[:, on] = X @ T[k]
         return out
+
+    def placed_casadi(self, frames):
+        """The points for the CasADi poses ``frames`` of :meth:`Chain.frames`: an (m, 3)
+        expression, the same ``[R | p] [x; 1]`` per link, as a product with a sparse constant
+        (its zero factors skipped)."""
+        out = [None] * self.size
+        for k, on, X in self._groups:
+            R, p = frames[k]
+            placed = ca.mtimes(ca.horzcat(R, p), ca.sparsify(ca.DM(X.T)))  # (3, len(on))
+            for i, column in zip(on, ca.horzsplit(placed)):
+                out[i] = column.T
+        return ca.vertcat(*out)
