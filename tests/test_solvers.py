@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import min_jerk_demo
 
-from cdmp import DMP, Limits, Problem, SafeSet, Sphere, solve
+from cdmp import DMP, Box, Limits, Problem, SafeSet, Sphere, solve
 from cdmp.solvers import collocation
 from cdmp.solvers.exact import Planner
 
@@ -154,3 +154,12 @@ def test_a_result_not_certified_within_limits_the_demonstration_keeps_gives_no_s
     result = solve(problem, time_limit=1.0)
     assert not result.certified
     assert "demonstrated motion itself" not in result.message
+
+
+def test_a_2d_path_blocked_by_a_wall_across_the_whole_workspace_ends_uncertified_without_an_error():
+    # the wall's gradient is along the motion and its two sideways detours are opposite each other,
+    # so neither clears and no direction is left to turn towards the other
+    dmp = DMP().fit(*min_jerk_demo([0.0, 0.0], [1.0, 0.0]))
+    safe = SafeSet(avoid=[Box([0.5, 0.0], [0.05, 1.0])], stay_inside=[Box([0.5, 0.0], [0.8, 0.5])])
+    result = solve(Problem(dmp, safe), time_limit=2.0)
+    assert not result.certified

@@ -436,17 +436,18 @@ def initial_guesses(problem, responses, max_detours=6, nominal=None, h=None):
     y_nom, v_nom, j, a_idx, b_idx, grad = worst
     window = slice(a_idx, b_idx + 1)
     amplitudes = problem.scale * _AMPLITUDES
-    directions = np.asarray(_perpendicular_directions(v_nom[j], grad))
-    candidates = []
-    for turn in (False, True):
-        if turn:  # none clears alone: the first turned 45 degrees towards each of the others
-            directions = _turned(directions)
-        clearing = _smallest_clearings(
+
+    def clearing(directions):
+        if not len(directions):  # none turned: the only ones were opposite each other
+            return []
+        found = _smallest_clearings(
             safe, y_nom[window], R.t[window], directions, amplitudes, 4 * problem.delta
         )
-        candidates = [(a, u) for a, u in zip(clearing, directions) if a is not None]
-        if candidates:
-            break
+        return [(a, u) for a, u in zip(found, directions) if a is not None]
+
+    directions = np.asarray(_perpendicular_directions(v_nom[j], grad))
+    # none clears alone: the first turned 45 degrees towards each of the others
+    candidates = clearing(directions) or clearing(_turned(directions))
     if not candidates:
         return
     ramp = max(0.1 * dmp.tau, 0.5 * (R.t[b_idx] - R.t[a_idx]))
