@@ -254,6 +254,7 @@ class _Least:
         self._bound = np.full(len(pairs), -np.inf)  # of each pair's distance at the last pose walked
         self._last = None  # (X, R) of the last pose walked
         self._data = mujoco.MjData(scene.model)  # the scene's own data is left to its caller
+        self._geom_distance = mujoco.mj_geomDistance
         size = len(self.geoms)
         self._t, self._X, self._R = np.empty(CHUNK), np.empty((CHUNK, size, 3)), np.empty((CHUNK, size, 9))
         self._n = 0
@@ -275,12 +276,10 @@ class _Least:
 
     def _distance(self, p, j):
         """The distance of pair ``p`` at pose ``j`` of the chunk, counted in :attr:`best`."""
-        import mujoco
-
         d, scene = self._data, self.scene
         for g, c in zip(self.pairs[p], self.columns[p]):
             d.geom_xpos[g], d.geom_xmat[g] = self._X[j, c], self._R[j, c]
-        value = mujoco.mj_geomDistance(scene.model, d, *self.pairs[p], REACH * scene.distmax, None)
+        value = self._geom_distance(scene.model, d, *self.pairs[p], REACH * scene.distmax, None)
         kind = self.kind[p]
         self.best[kind] = min(self.best[kind], (min(value, scene.distmax), float(self._t[j]), int(p)))
         return value
