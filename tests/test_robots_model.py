@@ -100,3 +100,17 @@ def test_a_builtin_file_given_by_path_reuses_its_stored_cover():
     )
     assert np.array_equal(by_path.radii, by_name.radii)
     assert by_path.joint_names == by_name.joint_names
+
+
+def test_fixed_joints_must_name_joints_of_a_urdf_and_are_refused_for_an_mjcf():
+    from cdmp.errors import FieldError
+    from cdmp.robots.model import BUILTIN
+
+    with pytest.raises(FieldError, match=r"fixed_joints names 'panda_finger_joint3', which is not a joint"):
+        load_robot("panda", fixed_joints=["panda_finger_joint1", "panda_finger_joint3"])
+    # an MJCF's joints are fixed in the file: ignoring the list would plan for joints meant to be held
+    with pytest.raises(FieldError, match=r"fixed_joints applies to a URDF only"):
+        load_robot("kinova_gen3", fixed_joints=["Actuator7"])
+    assert (
+        load_robot(str(BUILTIN["kinova_gen3"]["file"]())).joint_names == load_robot("kinova_gen3").joint_names
+    )

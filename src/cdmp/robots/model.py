@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cdmp.errors import FieldError
 from cdmp.robots.kinematics import Chain, local_coefficients
 
 INSTALL_HINT = (
@@ -97,7 +98,11 @@ def urdf_for_mujoco(path, fixed_joints=()):
                 mesh.set("filename", str(found))
             elif kind == "collision":
                 raise FileNotFoundError(f"{path}: collision mesh not found: {name}")
-    for joint in root.iter("joint"):
+    joints = list(root.iter("joint"))
+    unknown = sorted(set(fixed_joints) - {joint.get("name") for joint in joints})
+    if unknown:
+        raise FieldError("fixed_joints", f"names {unknown[0]!r}, which is not a joint of {path.name}")
+    for joint in joints:
         if joint.get("name") in fixed_joints:
             joint.set("type", "fixed")
     ext = ET.SubElement(root, "mujoco")
@@ -106,17 +111,25 @@ def urdf_for_mujoco(path, fixed_joints=()):
 
 
 def compile_model(path, fixed_joints=()):
-    """``(mujoco.MjModel, xml text)`` of a URDF or MJCF file."""
+    """``(mujoco.MjModel, xml text)`` of a URDF or MJCF file; ``fixed_joints`` (a URDF's only: an
+    MJCF states its own) must name joints of the file."""
     import mujoco
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"robot model file not found: {path}")
+    if fixed_joints and path.suffix.lower() != ".urdf":
+        # ignoring them would plan for joints the user meant to hold still
+        raise FieldError(
+            "fixed_joints", f"applies to a URDF only; {path.name} is an MJCF, whose file fixes its joints"
+        )
     try:
         if path.suffix.lower() == ".urdf":
             text = urdf_for_mujoco(path, fixed_joints)
             return mujoco.MjModel.from_xml_string(text), text
         return mujoco.MjModel.from_xml_path(str(path)), path.read_text()
+    except FieldError:
+        raise
     except (ValueError, ET.ParseError) as error:
         raise ValueError(f"{path}: {' '.join(str(error).split())}") from None
 
