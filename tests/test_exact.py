@@ -684,3 +684,20 @@ def test_a_path_under_a_ceiling_and_into_a_ball_is_certified_from_a_detour_both_
     result = solve(Problem(dmp, safe, gamma=23.64))
     assert result.certified, result.message
     assert result.solver["start_used"].startswith("detour")
+
+
+def test_a_lift_above_a_thin_workspace_around_a_ball_through_it_is_certified_from_the_motion_inside_first():
+    # a generated scene (bench_suite.py --seed 13, 021): the demonstration lifts 3.2 cm, above the
+    # new workspace's ceiling (1.2 cm with the margin), and a ball on the path is taller than the
+    # workspace: the motion must come down and pass beside the ball, which no detour of one
+    # direction and one amplitude does (every one was tried); SQP stalls and IPOPT runs out of
+    # iterations from the nominal motion, and collocation certified it
+    dmp = DMP().fit(*min_jerk_demo([0, 0, 0], [0.5796, 0, 0], duration=1.5946, lift=[0, 0, 0.0317]))
+    safe = SafeSet(
+        avoid=[Sphere([0.3139, -0.0051, 0.0012], 0.0207)],
+        stay_inside=[Box([0.2898, 0, 0], [0.4898, 0.4, 0.0166])],
+        margin=0.005,
+    )
+    result = solve(Problem(dmp, safe, gamma=16.32))
+    assert result.certified, result.message
+    assert result.solver["start_used"].startswith("inside first")

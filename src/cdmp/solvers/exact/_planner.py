@@ -3,12 +3,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 
 import numpy as np
 
 from ...errors import FieldError
+from ...safe_set import SafeSet
 from .. import time_budget
 from .._status import time_limit_status
 from ..shared import Start, conclude, first_certified, initial_guesses, one_blas_thread
@@ -192,6 +194,7 @@ class Planner:
         def fresh():
             detours_first = not _in_joint_space(task.problem) and task.blocked  # an arm never asks
             yield from itertools.chain(*((detours(), nominal) if detours_first else (nominal, detours())))
+            yield from self._inside_first(task)
 
         solver, fallbacks = self.nlp_solvers[0], self.nlp_solvers[1:]
         deferred = []
@@ -201,6 +204,42 @@ class Planner:
             repair = k < FALLBACK_STARTS and s.name not in converged
             deferred = [Start(s.name, s.zeta, other) for other in fallbacks] if repair else []
         yield from deferred
+
+    def _inside_first(self, task):
+        """The last starts, where the nominal motion and its detours failed: the motion planned
+        inside the shapes to stay inside alone (no obstacle to avoid), then its detours around
+        what it violates of the whole safe set. A detour displaces a stretch of the motion by
+        one amplitude in one direction, which clears no stretch that must both come down under a
+        ceiling and pass beside a ball in a thin workspace (generated scenes that collocation
+        certified and the exact method did not); the motion inside the workspace leaves only the
+        ball to pass. None for an arm, or a safe set without shapes of both kinds; the inner
+        solve has the time left (each start then checks the deadline as usual)."""
+        pr = task.problem
+        safe = pr.safe_set
+        if _in_joint_space(pr) or not (safe.avoid and safe.stay_inside):
+            return
+        left = self._nlps.deadline - time.perf_counter()
+        if left <= 0:
+            return
+        inside = SafeSet(stay_inside=safe.stay_inside, blend=safe.blend, margin=safe.margin)
+        # the same tightening, so that the motion it finds is as far inside as the whole one's
+        sub = dataclasses.replace(pr, safe_set=inside, tighten=pr.delta)
+        Z = (
+            Planner(
+                sub, len(self.coarse), self.samples_per_tau, nlp_solvers=self.nlp_solvers[:1], time_limit=left
+            )
+            .solve()
+            .zeta
+        )
+        if not np.all(np.isfinite(Z)):
+            return
+        yield Start("inside first", Z)
+        motion = self.R.motion(pr.dmp.y0, pr.dmp.goal, pr.dmp.weights - Z)
+        guesses = initial_guesses(
+            pr, self.R, max_detours=self.max_starts - 1, nominal=motion, h=safe.h(motion[0], self.R.t)
+        )
+        next(guesses)  # zero: the inside motion itself
+        yield from (Start(f"inside first, detour {i}", Z + g) for i, g in enumerate(guesses, 1))
 
     @staticmethod
     def _nominal_first(task, Z_previous):
