@@ -133,6 +133,24 @@ def test_the_search_stops_at_the_first_certified_motion_whose_solver_converged_e
     assert used.solver["start_used"] == ("nominal" if tried == 1 else "detour 1")
 
 
+def test_no_start_is_made_once_the_time_limit_has_passed():
+    # making a start can take long (an arm's detours: 0.2 s past a 1 s limit); the deadline is
+    # checked before the next one is made, not only before it is tried
+    from cdmp.solvers.shared import Start, first_certified
+
+    attempt, names = _attempts({"nominal": "iteration_limit", "detour 1": "success"})
+    made = []
+
+    def starts():
+        for name in ("nominal", "detour 1"):
+            made.append(name)
+            yield Start(name, None)
+
+    used = first_certified(starts(), attempt, time.perf_counter(), deadline=time.perf_counter())
+    assert made == names == ["nominal"]
+    assert used.solver["start_used"] == "nominal"
+
+
 def test_a_result_not_certified_says_when_the_demonstration_itself_breaks_the_limits(unsolvable):
     result = solve(unsolvable, time_limit=1.0)
     assert not result.certified

@@ -211,9 +211,14 @@ def first_certified(starts, attempt, t_start, deadline=np.inf, limit=None):
         (over all starts) and timing over all starts.
     """
     results, out_of_time = [], False
-    for start in starts:
+    starts = iter(starts)
+    while True:
+        # before the next start is made: making one can take long (an arm's detours, 0.2 s)
         if results and time.perf_counter() >= deadline:
             out_of_time = True
+            break
+        start = next(starts, None)
+        if start is None:
             break
         result = attempt(start)
         result.solver["start_used"] = start.label
