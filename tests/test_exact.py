@@ -671,33 +671,39 @@ def test_screened_dense_checks_find_the_points_and_values_of_h_evaluated_everywh
     assert task.blocked == path_is_blocked(problem, planner.R, task.nominal, nominal[1])
 
 
-def test_a_path_under_a_ceiling_and_into_a_ball_is_certified_from_a_detour_both_down_and_sideways():
-    # a generated scene (bench_suite.py --seed 7, 012): a thin workspace whose ceiling is below
-    # the demonstrated lift, and a ball on the path just under it. Down meets the ball, sideways
-    # stays above the ceiling; the nominal motion's SQP stalls and IPOPT cycles
-    dmp = DMP().fit(*min_jerk_demo([0, 0, 0], [0.692, 0, 0], duration=1.0055, lift=[0, 0, 0.0514]))
-    safe = SafeSet(
-        avoid=[Sphere([0.2467, -0.0029, 0.0096], 0.025)],
-        stay_inside=[Box([0.3461, 0, 0], [0.5461, 0.4, 0.0347])],
-        margin=0.005,
-    )
-    result = solve(Problem(dmp, safe, gamma=23.64))
-    assert result.certified, result.message
-    assert result.solver["start_used"].startswith("detour")
+# generated scenes of thin workspaces with a ball on the path (bench_suite.py): the goal, the
+# demonstration's duration and lift, the ball, the workspace box, gamma, and the start that
+# certifies
+THIN_WORKSPACES = {
+    # --seed 7, 012: the ceiling is below the demonstrated lift and the ball just under it. Down
+    # meets the ball, sideways stays above the ceiling; from the nominal motion SQP stalls and
+    # IPOPT cycles. A detour both down and sideways clears it
+    "down and sideways": (
+        (0.692, 1.0055, 0.0514),
+        ([0.2467, -0.0029, 0.0096], 0.025),
+        ([0.3461, 0, 0], [0.5461, 0.4, 0.0347]),
+        23.64,
+        "detour",
+    ),
+    # --seed 13, 021: the lift (3.2 cm) is above the ceiling (1.2 cm with the margin) and the ball
+    # taller than the workspace: the motion must come down and pass beside it, which no detour of
+    # one direction and one amplitude does (every one was tried); from the nominal motion SQP
+    # stalls and IPOPT runs out of iterations; collocation certified it
+    "inside first": (
+        (0.5796, 1.5946, 0.0317),
+        ([0.3139, -0.0051, 0.0012], 0.0207),
+        ([0.2898, 0, 0], [0.4898, 0.4, 0.0166]),
+        16.32,
+        "inside first",
+    ),
+}
 
 
-def test_a_lift_above_a_thin_workspace_around_a_ball_through_it_is_certified_from_the_motion_inside_first():
-    # a generated scene (bench_suite.py --seed 13, 021): the demonstration lifts 3.2 cm, above the
-    # new workspace's ceiling (1.2 cm with the margin), and a ball on the path is taller than the
-    # workspace: the motion must come down and pass beside the ball, which no detour of one
-    # direction and one amplitude does (every one was tried); SQP stalls and IPOPT runs out of
-    # iterations from the nominal motion, and collocation certified it
-    dmp = DMP().fit(*min_jerk_demo([0, 0, 0], [0.5796, 0, 0], duration=1.5946, lift=[0, 0, 0.0317]))
-    safe = SafeSet(
-        avoid=[Sphere([0.3139, -0.0051, 0.0012], 0.0207)],
-        stay_inside=[Box([0.2898, 0, 0], [0.4898, 0.4, 0.0166])],
-        margin=0.005,
-    )
-    result = solve(Problem(dmp, safe, gamma=16.32))
+@pytest.mark.parametrize("scene", THIN_WORKSPACES)
+def test_a_path_through_a_thin_workspace_past_a_ball_is_certified_from_the_start_that_clears_both(scene):
+    (goal, duration, lift), ball, box, gamma, start = THIN_WORKSPACES[scene]
+    dmp = DMP().fit(*min_jerk_demo([0, 0, 0], [goal, 0, 0], duration=duration, lift=[0, 0, lift]))
+    safe = SafeSet(avoid=[Sphere(*ball)], stay_inside=[Box(*box)], margin=0.005)
+    result = solve(Problem(dmp, safe, gamma=gamma))
     assert result.certified, result.message
-    assert result.solver["start_used"].startswith("inside first")
+    assert result.solver["start_used"].startswith(start)
