@@ -120,17 +120,17 @@ def _attempts(statuses):
     return attempt, tried
 
 
-@pytest.mark.parametrize(("first", "tried"), [("relaxed", 1), ("success", 1), ("iteration_limit", 2)])
-def test_the_search_stops_at_the_first_certified_motion_whose_solver_converged_even_with_the_rate_relaxed(
-    first, tried
-):
+@pytest.mark.parametrize("first", ["success", "relaxed", "iteration_limit"])
+def test_the_search_stops_at_the_first_certified_motion_whether_or_not_its_solver_converged(first):
+    # a later start whose solver converged was as perturbed or more on the generated scenes
+    # measured (first_certified's docstring)
     from cdmp.solvers.shared import Start, first_certified
 
     attempt, names = _attempts({"nominal": first, "detour 1": "success"})
     starts = [Start("nominal", None), Start("detour 1", None)]
     used = first_certified(starts, attempt, time.perf_counter())
-    assert len(names) == tried
-    assert used.solver["start_used"] == ("nominal" if tried == 1 else "detour 1")
+    assert names == ["nominal"]
+    assert used.solver["start_used"] == "nominal" and used.solver["status"] == first
 
 
 def test_no_start_is_made_once_the_time_limit_has_passed():

@@ -131,7 +131,7 @@ class Planner:
         t_start = time.perf_counter()
         task = Task(self._task(goal, start, safe_set), self.R, self.coarse)
         previous = self._warm if warm else None
-        converged, certified = set(), set()  # the starts whose exchange loop converged / certified
+        converged = set()  # the starts whose exchange loop converged
 
         def attempt(s):
             # the previous solution's points already cover its task
@@ -155,13 +155,11 @@ class Planner:
             result = conclude(task.problem, run.zeta, run.status, info, build_s, 0.0)
             if result.certified:
                 self._warm = run
-                certified.add(s.name)
             return result
 
-        starts = self._starts(task, previous, converged, certified)
-        return first_certified(starts, attempt, t_start, deadline, limit)
+        return first_certified(self._starts(task, previous, converged), attempt, t_start, deadline, limit)
 
-    def _starts(self, task, previous, converged=(), certified=()):
+    def _starts(self, task, previous, converged=()):
         """The starts of a solve, in order, made only when the ones before have failed: the
         previous solution (the usual re-plan) first, unless the nominal motion is the better start
         for the new task (:meth:`_nominal_first`); then the nominal motion and the detours, the
@@ -175,10 +173,7 @@ class Planner:
         then find the same motion (the Panda drawing: SQP and IPOPT both ended at ``h = delta``,
         too thin to prove, IPOPT after 1.2 s more). An arm in joint space
         (:func:`_in_joint_space`) takes the nominal motion first even when it is blocked. Last
-        come the starts of :meth:`_inside_first`, unless a start so far was certified (a name in
-        ``certified``): its motion is then returned though its solver did not converge, as
-        before those starts were tried (on a generated workspace they took 2.8 s more and found
-        no better motion)."""
+        come the starts of :meth:`_inside_first`."""
         nominal = [Start("nominal", np.zeros_like(task.problem.dmp.weights))]
         first = []
         if previous is not None:
@@ -200,8 +195,7 @@ class Planner:
         def fresh():
             detours_first = not _in_joint_space(task.problem) and task.blocked  # an arm never asks
             yield from itertools.chain(*((detours(), nominal) if detours_first else (nominal, detours())))
-            if not certified:  # read when the starts before it have been tried
-                yield from self._inside_first(task)
+            yield from self._inside_first(task)
 
         solver, fallbacks = self.nlp_solvers[0], self.nlp_solvers[1:]
         deferred = []
