@@ -707,3 +707,19 @@ def test_a_path_through_a_thin_workspace_past_a_ball_is_certified_from_the_start
     result = solve(Problem(dmp, safe, gamma=gamma))
     assert result.certified, result.message
     assert result.solver["start_used"].startswith(start)
+
+
+def test_a_nominal_motion_safe_inside_the_tightening_is_returned_as_it_is():
+    # the straight reach passes 0.5 mm under a ball, less than the NLP's tightening (2.8 mm):
+    # the NLP would perturb it (cost 3180), but its certificate proves it as it is
+    dmp = DMP().fit(*min_jerk_demo([0, 0, 0], [1, 0, 0]))
+    problem = Problem(dmp, SafeSet(avoid=[Sphere([0.5, 0, 0.1005], 0.1)]))
+    assert 0 < 0.0005 < 0.5 * problem.delta
+    result = solve(problem)
+    assert result.certified and result.solver["start_used"] == "nominal, as demonstrated"
+    assert not np.any(result.zeta) and result.solver["iterations"] == 0 and result.solver["success"]
+    assert 0 < result.certificate.lower_bound <= result.certificate.min_h < 0.5 * problem.delta
+    # a limit the nominal motion breaks leaves it to the NLP
+    fast = float(np.linalg.norm(dmp.rollout()[2], axis=1).max())
+    limited = Problem(dmp, problem.safe_set, limits=Limits(max_speed=0.9 * fast))
+    assert solve(limited).solver["start_used"] != "nominal, as demonstrated"

@@ -12,9 +12,9 @@ import numpy as np
 from ...errors import FieldError
 from ...safe_set import SafeSet
 from .. import time_budget
-from .._status import time_limit_status
+from .._status import Outcome, SolverStatus, time_limit_status
 from ..shared import Start, conclude, first_certified, initial_guesses, one_blas_thread
-from ._exchange import ExchangeLoop, Task, _spread, responses
+from ._exchange import ExchangeLoop, Run, Task, _spread, responses
 from ._nlp import NLP_SOLVERS, NLPs, capacity
 
 FALLBACK_STARTS = 3
@@ -22,6 +22,11 @@ FALLBACK_STARTS = 3
 gets, each right after the first solver failed on it; more only made failing scenes slower."""
 MAX_POINTS = 20000
 """Largest accepted initial grid: a larger one is a typo rather than a request."""
+AS_IS = "nominal, as demonstrated"
+"""The start that is only the nominal motion's certificate, no NLP (:meth:`Planner._safe_as_demonstrated`)."""
+AS_DEMONSTRATED = SolverStatus(
+    Outcome.SUCCESS, "no perturbation needed: the nominal motion is proved safe as it is (no NLP solved)"
+)
 
 
 class Planner:
@@ -136,12 +141,16 @@ class Planner:
         def attempt(s):
             # the previous solution's points already cover its task
             from_previous = s.name == "previous"
-            run = self._loop.run_start(
-                task,
-                s.zeta,
-                set() if from_previous else task.seeds,
-                previous if from_previous else None,
-                s.solver,
+            run = (
+                Run(s.zeta, None, AS_DEMONSTRATED, 0, [])
+                if s.name == AS_IS
+                else self._loop.run_start(
+                    task,
+                    s.zeta,
+                    set() if from_previous else task.seeds,
+                    previous if from_previous else None,
+                    s.solver,
+                )
             )
             info = {
                 "method": "exact",
@@ -180,6 +189,8 @@ class Planner:
             first = [Start("previous", previous.zeta)]
             if self._nominal_first(task, previous.zeta):
                 first, nominal = nominal + first, []
+        if self._safe_as_demonstrated(task):
+            yield Start(AS_IS, nominal[0].zeta if nominal else np.zeros_like(task.problem.dmp.weights))
 
         def detours():
             guesses = initial_guesses(
@@ -241,6 +252,22 @@ class Planner:
         )
         next(guesses)  # zero: the inside motion itself
         yield from (Start(f"inside first, detour {i}", Z + g) for i, g in enumerate(guesses, 1))
+
+    @staticmethod
+    def _safe_as_demonstrated(task):
+        """Whether the nominal motion may be safe as it is though the NLP would perturb it: it
+        violates the tightened constraints (``h`` below ``delta / 2`` somewhere), but ``h`` is
+        positive on the dense grid and it meets the limits, the via points and the deviation
+        bound there. Its certificate (:data:`AS_IS`) then decides: ``zeta = 0`` is the least
+        perturbation of all. On 432 generated point scenes 6 were such and 4 certified (a wall
+        of ``bench_suite.py --seed 21`` whose starts took 3.4 s to a perturbation of cost 1014); on
+        the 165 robot audit scenes 16 and 3 (a Gen3 past a ball that the solvers declared
+        infeasible)."""
+        m, h = task.nominal_check
+        if m.min() >= 0 or not h.min() > 0:
+            return False  # the NLP from the nominal motion ends at once, or it is not safe
+        y, v, a = task.nominal
+        return not task.problem.violations(task.R.t, y, v, a)
 
     @staticmethod
     def _nominal_first(task, Z_previous):
