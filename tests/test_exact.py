@@ -672,41 +672,59 @@ def test_screened_dense_checks_find_the_points_and_values_of_h_evaluated_everywh
 
 
 # generated scenes of thin workspaces with a ball on the path (bench_suite.py): the goal, the
-# demonstration's duration and lift, the ball, the workspace box, gamma, and the start that
-# certifies
+# demonstration's duration and lift, the ball, the workspace box and gamma. From the nominal motion
+# SQP stalls and IPOPT cycles or runs out of iterations; collocation certified both
 THIN_WORKSPACES = {
     # --seed 7, 012: the ceiling is below the demonstrated lift and the ball just under it. Down
-    # meets the ball, sideways stays above the ceiling; from the nominal motion SQP stalls and
-    # IPOPT cycles. A detour both down and sideways clears it
+    # meets the ball, sideways stays above the ceiling: only a detour both down and sideways
+    # clears it (the first one, turned towards the others)
     "down and sideways": (
         (0.692, 1.0055, 0.0514),
         ([0.2467, -0.0029, 0.0096], 0.025),
         ([0.3461, 0, 0], [0.5461, 0.4, 0.0347]),
         23.64,
-        "detour",
     ),
     # --seed 13, 021: the lift (3.2 cm) is above the ceiling (1.2 cm with the margin) and the ball
     # taller than the workspace: the motion must come down and pass beside it, which no detour of
-    # one direction and one amplitude does (every one was tried); from the nominal motion SQP
-    # stalls and IPOPT runs out of iterations; collocation certified it
+    # one direction and one amplitude does
     "inside first": (
         (0.5796, 1.5946, 0.0317),
         ([0.3139, -0.0051, 0.0012], 0.0207),
         ([0.2898, 0, 0], [0.4898, 0.4, 0.0166]),
         16.32,
-        "inside first",
     ),
 }
 
 
-@pytest.mark.parametrize("scene", THIN_WORKSPACES)
-def test_a_path_through_a_thin_workspace_past_a_ball_is_certified_from_the_start_that_clears_both(scene):
-    (goal, duration, lift), ball, box, gamma, start = THIN_WORKSPACES[scene]
+def _thin_workspace(scene):
+    (goal, duration, lift), ball, box, gamma = THIN_WORKSPACES[scene]
     dmp = DMP().fit(*min_jerk_demo([0, 0, 0], [goal, 0, 0], duration=duration, lift=[0, 0, lift]))
-    safe = SafeSet(avoid=[Sphere(*ball)], stay_inside=[Box(*box)], margin=0.005)
-    result = solve(Problem(dmp, safe, gamma=gamma))
+    return Problem(dmp, SafeSet(avoid=[Sphere(*ball)], stay_inside=[Box(*box)], margin=0.005), gamma=gamma)
+
+
+@pytest.mark.parametrize("scene", THIN_WORKSPACES)
+def test_a_path_through_a_thin_workspace_past_a_ball_is_certified_from_the_motion_inside_it_first(scene):
+    result = solve(_thin_workspace(scene))
     assert result.certified, result.message
-    assert result.solver["start_used"].startswith(start)
+    assert result.solver["start_used"].startswith("inside first")
+
+
+@pytest.mark.parametrize(("scene", "detours"), [("down and sideways", True), ("inside first", False)])
+def test_a_detour_turned_towards_the_others_clears_a_ceiling_above_a_ball_but_not_a_ball_taller_than_the_workspace(
+    scene, detours
+):
+    from cdmp.solvers.shared import _perpendicular_directions, _turned, _worst_violation, initial_guesses
+
+    problem = _thin_workspace(scene)
+    R = Planner(problem).R
+    guesses = list(initial_guesses(problem, R))
+    assert (len(guesses) > 1) == detours  # the first is the nominal motion itself
+    if detours:  # none of the directions clears alone: the detours are the turned ones
+        worst = _worst_violation(problem, R)
+        turned = _turned(np.asarray(_perpendicular_directions(worst.v[worst.worst], worst.grad)))
+        fit = np.linalg.lstsq(R.Phi, np.ones(len(R.t)), rcond=None)[0]  # any fit: only u is compared
+        u = guesses[1].T @ fit
+        assert np.isclose(np.max(np.abs(turned @ u)) / np.linalg.norm(u), 1.0)
 
 
 def test_a_nominal_motion_safe_inside_the_tightening_is_returned_as_it_is():

@@ -181,8 +181,11 @@ class Planner:
         converged from it (a name in ``converged`` when the generator resumes): the robust ones
         then find the same motion (the Panda drawing: SQP and IPOPT both ended at ``h = delta``,
         too thin to prove, IPOPT after 1.2 s more). An arm in joint space
-        (:func:`_in_joint_space`) takes the nominal motion first even when it is blocked. Last
-        come the starts of :meth:`_inside_first`."""
+        (:func:`_in_joint_space`) takes the nominal motion first even when it is blocked. The
+        starts of :meth:`_inside_first` come right after the nominal motion: on the 60 generated
+        workspaces of ``bench_suite.py`` seeds 0, 7, 13, 21 and 29 they changed two results, a
+        scene certified after 2.0 s of failing starts now in 0.06 s, and one where a detour had
+        certified a perturbation of cost 3793, now of 2968."""
         nominal = [Start("nominal", np.zeros_like(task.problem.dmp.weights))]
         first = []
         if previous is not None:
@@ -205,8 +208,9 @@ class Planner:
 
         def fresh():
             detours_first = not _in_joint_space(task.problem) and task.blocked  # an arm never asks
-            yield from itertools.chain(*((detours(), nominal) if detours_first else (nominal, detours())))
-            yield from self._inside_first(task)
+            inside = self._inside_first(task)
+            order = (detours(), nominal, inside) if detours_first else (nominal, inside, detours())
+            yield from itertools.chain(*order)
 
         solver, fallbacks = self.nlp_solvers[0], self.nlp_solvers[1:]
         deferred = []
@@ -218,14 +222,14 @@ class Planner:
         yield from deferred
 
     def _inside_first(self, task):
-        """The last starts, where the nominal motion and its detours failed: the motion planned
-        inside the shapes to stay inside alone (no obstacle to avoid), then its detours around
-        what it violates of the whole safe set. A detour displaces a stretch of the motion by
-        one amplitude in one direction, which clears no stretch that must both come down under a
-        ceiling and pass beside a ball in a thin workspace (generated scenes that collocation
-        certified and the exact method did not); the motion inside the workspace leaves only the
-        ball to pass. None for an arm, or a safe set without shapes of both kinds; the inner
-        solve has the time left (each start then checks the deadline as usual)."""
+        """The starts from the motion planned inside the shapes to stay inside alone (no obstacle
+        to avoid): that motion, then its detours around what it violates of the whole safe set.
+        A detour displaces a stretch of the motion by one amplitude in one direction, which
+        clears no stretch that must both come down under a ceiling and pass beside a ball in a
+        thin workspace (generated scenes that collocation certified and the exact method did
+        not); the motion inside the workspace leaves only the ball to pass. None for an arm, or a
+        safe set without shapes of both kinds; the inner solve has the time left (each start
+        then checks the deadline as usual)."""
         pr = task.problem
         safe = pr.safe_set
         if _in_joint_space(pr) or not (safe.avoid and safe.stay_inside):
