@@ -186,14 +186,15 @@ class Planner:
         workspaces of ``bench_suite.py`` seeds 0, 7, 13, 21 and 29 they changed two results, a
         scene certified after 2.0 s of failing starts now in 0.06 s, and one where a detour had
         certified a perturbation of cost 3793, now of 2968."""
-        nominal = [Start("nominal", np.zeros_like(task.problem.dmp.weights))]
+        zero = np.zeros_like(task.problem.dmp.weights)
+        if self._safe_as_demonstrated(task):
+            yield Start(AS_IS, zero)
+        nominal = [Start("nominal", zero)]
         first = []
         if previous is not None:
             first = [Start("previous", previous.zeta)]
             if self._nominal_first(task, previous.zeta):
                 first, nominal = nominal + first, []
-        if self._safe_as_demonstrated(task):
-            yield Start(AS_IS, nominal[0].zeta if nominal else np.zeros_like(task.problem.dmp.weights))
 
         def detours():
             guesses = initial_guesses(
