@@ -233,8 +233,8 @@ class Planner:
         then checks the deadline as usual)."""
         pr = task.problem
         safe = pr.safe_set
-        if _in_joint_space(pr) or not (safe.avoid and safe.stay_inside):
-            return
+        if not (isinstance(safe, SafeSet) and safe.avoid and safe.stay_inside):
+            return  # an arm's joint safe set, or shapes of one kind only
         left = self._nlps.deadline - time.perf_counter()
         if left <= 0:
             return
