@@ -120,17 +120,36 @@ def _attempts(statuses):
     return attempt, tried
 
 
-@pytest.mark.parametrize("first", ["success", "relaxed", "iteration_limit"])
-def test_the_search_stops_at_the_first_certified_motion_whether_or_not_its_solver_converged(first):
+@pytest.mark.parametrize(
+    ("first", "settles"),
+    [
+        ("success", True),
+        ("relaxed", True),
+        ("iteration_limit", True),
+        ("left_box", False),
+        ("infeasible", False),
+    ],
+)
+def test_the_search_stops_at_the_first_certified_motion_whose_solver_converged_or_ran_out_of_iterations(
+    first, settles
+):
     # a later start whose solver converged was as perturbed or more on the generated scenes
-    # measured (first_certified's docstring)
+    # measured (first_certified's docstring); a step that left the bounds on zeta is no such motion
     from cdmp.solvers.shared import Start, first_certified
 
     attempt, names = _attempts({"nominal": first, "detour 1": "success"})
     starts = [Start("nominal", None), Start("detour 1", None)]
     used = first_certified(starts, attempt, time.perf_counter())
-    assert names == ["nominal"]
-    assert used.solver["start_used"] == "nominal" and used.solver["status"] == first
+    assert names == (["nominal"] if settles else ["nominal", "detour 1"])
+    assert used.solver["start_used"] == ("nominal" if settles else "detour 1")
+
+
+def test_a_certified_motion_whose_solver_left_the_box_is_returned_if_no_later_start_settles():
+    from cdmp.solvers.shared import Start, first_certified
+
+    attempt, names = _attempts({"nominal": "left_box", "detour 1": "failed"})
+    used = first_certified([Start("nominal", None), Start("detour 1", None)], attempt, time.perf_counter())
+    assert names == ["nominal", "detour 1"] and used.solver["start_used"] == "nominal"
 
 
 def test_no_start_is_made_once_the_time_limit_has_passed():

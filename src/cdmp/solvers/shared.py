@@ -182,7 +182,9 @@ def first_certified(starts, attempt, t_start, deadline=np.inf, limit=None):
     smallest displacement up, so the first certified result is normally also the least perturbed.
     It ends the search whether or not its solver converged (its status says which): at the
     barrier rate asked, only with the rate relaxed, or not at all (a line search that found no
-    decrease, an iteration limit), the motion is proved, and later starts did not do better. On
+    decrease, an iteration limit; :data:`SETTLED`), the motion is proved, and later starts did not
+    do better. A certified motion from a solver that left the bounds on ``zeta``, reported
+    infeasibility or failed is kept, and returned only if no later start settles. On
     the seed-71 robot audit, three scenes went on for 10 s after a certified relaxed result at
     0.3-0.9 s, and every later start ended relaxed at the same proved bound; on 216 generated
     point scenes (seed 5) four started relaxed, and the two where a later start converged at the
@@ -228,9 +230,10 @@ def first_certified(starts, attempt, t_start, deadline=np.inf, limit=None):
         result = attempt(start)
         result.solver["start_used"] = start.label
         results.append(result)
-        if result.certified:
+        if settled(result):
             break
-    used = results[-1] if results and results[-1].certified else None
+    certified = [r for r in results if r.certified]
+    used = next((r for r in certified if settled(r)), certified[0] if certified else None)
     if used is None:
         used = max(results, key=lambda r: (r.solver["success"], r.certificate.lower_bound))
         if out_of_time or any(r.solver["status"] == Outcome.TIME_LIMIT.value for r in results):
@@ -245,6 +248,19 @@ def first_certified(starts, attempt, t_start, deadline=np.inf, limit=None):
     used.timing["total_s"] = used.timing["build_s"] + used.timing["solve_s"] + used.timing["certify_s"]
     used.solver.update(iterations=sum(r.solver["iterations"] for r in results), starts=len(results))
     return used
+
+
+SETTLED = frozenset(o.value for o in (Outcome.SUCCESS, Outcome.RELAXED, Outcome.ITERATION_LIMIT))
+"""Solver outcomes whose certified motion ends the search (:func:`settled`): converged, at the
+barrier rate asked or relaxed, or stopped at its iteration budget or by its stalled line searches
+near a solution. Not a step that left the bounds on ``zeta`` (a perturbation at that bound), a
+report of infeasibility or another failure: a certified motion from those is kept in case a later
+start settles."""
+
+
+def settled(result):
+    """Whether ``result`` is certified and its solver's outcome is one of :data:`SETTLED`."""
+    return result.certified and result.solver["status"] in SETTLED
 
 
 def _smooth_window(t, t_a, t_b, ramp):
