@@ -101,6 +101,19 @@ def test_certified_solve_exits_0_and_writes_the_complete_result(folder, capsys, 
     assert [p.name for p in folder.iterdir() if p.name.startswith(".")] == []
 
 
+def test_a_demonstration_safe_as_it_is_is_reported_as_needing_no_perturbation(folder, capsys):
+    # the lifted reach passes 0.5 mm below a ball, inside the NLP's tightening
+    lifted = {"type": "sphere", "center": [0.5, 0.2505], "radius": 0.15}
+    (folder / "close.yaml").write_text(yaml.safe_dump(dict(SOLVABLE, safe_set={"avoid": [lifted]})))
+    out = folder / "result.json"
+    assert main(["solve", str(folder / "close.yaml"), "--out", str(out)]) == 0
+    assert not np.any(strict_json(out.read_text())["zeta"])
+    summary = capsys.readouterr().out.strip()
+    assert summary.endswith(
+        f"exact with the nominal motion as demonstrated (no perturbation needed) -> {out}"
+    )
+
+
 @pytest.mark.parametrize("options", METHODS.values(), ids=METHODS.keys())
 def test_uncertified_solve_exits_1_and_still_writes_status_and_message(folder, capsys, options):
     out = folder / "result.json"

@@ -368,10 +368,14 @@ def _sweep(args):
 def _report(result, out):
     """Print the one-line summary (and why, if not certified); return the exit code."""
     cert, solver = result.certificate, result.solver
+    how = (
+        "the nominal motion as demonstrated (no perturbation needed)"
+        if solver.get("iterations") == 0 and not result.zeta.any()
+        else f"{solver.get('n_points')} points and {solver.get('iterations')} iterations"
+    )
     print(
         f"{result.status}: min h = {cert.min_h:.4g} m (proved >= {cert.lower_bound:.4g} m), "
-        f"{result.timing['total_s']:.2f} s, {solver.get('method')} with {solver.get('n_points')} "
-        f"points and {solver.get('iterations')} iterations -> {out}"
+        f"{result.timing['total_s']:.2f} s, {solver.get('method')} with {how} -> {out}"
     )
     if result.certified:
         return EXIT_CERTIFIED
