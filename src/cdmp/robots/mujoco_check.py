@@ -128,6 +128,8 @@ class Scene:
             if g < h and frozenset((link_of[g], link_of[h])) in allowed
         ]
         self.n_obstacle_pairs = len(obstacle_geoms) * len(link_of)
+        # for :meth:`pose` at every sample: MuJoCo makes a new array at every attribute read
+        self._qpos, self._kinematics = self.data.qpos, mujoco.mj_kinematics
 
     def geom_name(self, g):
         """The geom's name, else its body's (URDF collision geoms have none)."""
@@ -198,11 +200,10 @@ class Scene:
         return float(times[-1])
 
     def pose(self, q, t):
-        import mujoco
-
-        self.data.qpos[self.qpos_index] = q
-        self.place(t)
-        mujoco.mj_kinematics(self.model, self.data)
+        self._qpos[self.qpos_index] = q
+        if self.moving:
+            self.place(t)
+        self._kinematics(self.model, self.data)
 
 
 SLACK = 1e-6
@@ -258,13 +259,15 @@ class _Least:
         size = len(self.geoms)
         self._t, self._X, self._R = np.empty(CHUNK), np.empty((CHUNK, size, 3)), np.empty((CHUNK, size, 9))
         self._n = 0
+        # views of the scene's buffers, made once: MuJoCo makes a new array at every attribute read
+        self._xpos, self._xmat = scene.data.geom_xpos, scene.data.geom_xmat
 
     def add(self, t):
         """The scene's current pose, at time ``t``."""
-        d, k = self.scene.data, self._n
+        k = self._n
         self._t[k] = t
-        np.take(d.geom_xpos, self.geoms, axis=0, out=self._X[k])
-        np.take(d.geom_xmat, self.geoms, axis=0, out=self._R[k])
+        self._xpos.take(self.geoms, axis=0, out=self._X[k])
+        self._xmat.take(self.geoms, axis=0, out=self._R[k])
         self._n += 1
         if self._n == CHUNK:
             self._walk()
@@ -429,16 +432,22 @@ def execute_motion(robot, t, q, qd, qdd, obstacles=(), kp=400.0, kd=40.0, dt=1e-
     d.qpos[iq], d.qvel[iv] = q_ref[0], qd_ref[0]
     executed = np.empty_like(q_ref)
     least = _Least(scene)
+    # views of the data's buffers, made once (MuJoCo makes a new array at every attribute read);
+    # nothing but this writes ctrl
+    qpos, qvel, qacc, applied, inverse = d.qpos, d.qvel, d.qacc, d.qfrc_applied, d.qfrc_inverse
+    d.ctrl[:] = 0.0
+    moving = bool(scene.moving)
     for n, tn in enumerate(steps):
-        scene.place(tn)
+        if moving:
+            scene.place(tn)
         mujoco.mj_kinematics(m, d)  # for the distances: mj_inverse and mj_step compute the rest
-        executed[n] = d.qpos[iq]
+        q_now = qpos[iq]
+        executed[n] = q_now
         least.add(tn)
-        d.qacc[:] = 0.0
-        d.qacc[iv] = qdd_ref[n] + kp * (q_ref[n] - d.qpos[iq]) + kd * (qd_ref[n] - d.qvel[iv])
+        qacc[:] = 0.0
+        qacc[iv] = qdd_ref[n] + kp * (q_ref[n] - q_now) + kd * (qd_ref[n] - qvel[iv])
         mujoco.mj_inverse(m, d)
-        d.qfrc_applied[:] = d.qfrc_inverse
-        d.ctrl[:] = 0.0
+        applied[:] = inverse
         mujoco.mj_step(m, d)
     err = executed - q_ref
     out = _summary(scene, least)
