@@ -169,8 +169,9 @@ class Planner:
         return first_certified(self._starts(task, previous, converged), attempt, t_start, deadline, limit)
 
     def _starts(self, task, previous, converged=()):
-        """The starts of a solve, in order, made only when the ones before have failed: the
-        previous solution (the usual re-plan) first, unless the nominal motion is the better start
+        """The starts of a solve, in order, made only when the ones before have failed: where
+        the nominal motion may be safe as it is, its certificate alone (:data:`AS_IS`); the
+        previous solution (the usual re-plan), unless the nominal motion is the better start
         for the new task (:meth:`_nominal_first`); then the nominal motion and the detours, the
         detours first if an obstacle blocks the nominal path. Each of the first
         :data:`FALLBACK_STARTS` gets the fast solver, then the robust ones after the next start's
