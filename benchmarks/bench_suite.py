@@ -10,7 +10,7 @@ per ``tau``, and evaluates the scene's geometry with its own exact SDFs (below, 
 shapes' definitions, not from cdmp's code): a certificate is false if the motion comes closer to
 an obstacle (or a workspace wall) than the margin, or breaks a limit, or misses a via point.
 
-Run from the repository (about 4 s per scene on 2 cores):
+Run from the repository (about 2 s per scene on 2 cores: a 108-scene suite took 3-4 min):
 
     python benchmarks/bench_suite.py [--n 20] [--seed 0]
 """
