@@ -197,21 +197,11 @@ class Planner:
             if self._nominal_first(task, previous.zeta):
                 first, nominal = nominal + first, []
 
-        def detours():
-            guesses = initial_guesses(
-                task.problem,
-                self.R,
-                max_detours=self.max_starts - 1,
-                nominal=task.nominal,
-                h=task.nominal_check[1],
-            )
-            next(guesses)  # the nominal motion, a start of its own
-            yield from (Start(f"detour {i}", g) for i, g in enumerate(guesses, 1))
-
         def fresh():
             detours_first = not _in_joint_space(task.problem) and task.blocked  # an arm never asks
+            detours = self._detours(task, task.nominal, task.nominal_check[1])
             inside = self._inside_first(task)
-            order = (detours(), nominal, inside) if detours_first else (nominal, inside, detours())
+            order = (detours, nominal, inside) if detours_first else (nominal, inside, detours)
             yield from itertools.chain(*order)
 
         solver, fallbacks = self.nlp_solvers[0], self.nlp_solvers[1:]
@@ -253,11 +243,17 @@ class Planner:
             return
         yield Start("inside first", Z)
         motion = self.R.motion(pr.dmp.y0, pr.dmp.goal, pr.dmp.weights - Z)
-        guesses = initial_guesses(
-            pr, self.R, max_detours=self.max_starts - 1, nominal=motion, h=safe.h(motion[0], self.R.t)
-        )
-        next(guesses)  # zero: the inside motion itself
-        yield from (Start(f"inside first, detour {i}", Z + g) for i, g in enumerate(guesses, 1))
+        yield from self._detours(task, motion, safe.h(motion[0], self.R.t), "inside first, detour", Z)
+
+    def _detours(self, task, motion, h, name="detour", base=None):
+        """The detours (:func:`~cdmp.solvers.shared.initial_guesses`) of ``motion`` (position,
+        velocity and acceleration on the grid, (n, d) each), whose ``h`` there is ``h`` (n,), as
+        starts named ``name 1``, ``name 2``, ...: displacements of ``base`` (its ``zeta``; default
+        the nominal motion's, zero), each made when the one before has been tried."""
+        guesses = initial_guesses(task.problem, self.R, max_detours=self.max_starts - 1, nominal=motion, h=h)
+        next(guesses)  # zero: the motion itself, a start of its own
+        for i, g in enumerate(guesses, 1):
+            yield Start(f"{name} {i}", g if base is None else base + g)
 
     @staticmethod
     def _safe_as_demonstrated(task):
