@@ -201,8 +201,7 @@ class Scene:
 
     def pose(self, q, t):
         self._qpos[self.qpos_index] = q
-        if self.moving:
-            self.place(t)
+        self.place(t)
         self._kinematics(self.model, self.data)
 
 
@@ -436,10 +435,8 @@ def execute_motion(robot, t, q, qd, qdd, obstacles=(), kp=400.0, kd=40.0, dt=1e-
     # nothing but this writes ctrl
     qpos, qvel, qacc, applied, inverse = d.qpos, d.qvel, d.qacc, d.qfrc_applied, d.qfrc_inverse
     d.ctrl[:] = 0.0
-    moving = bool(scene.moving)
     for n, tn in enumerate(steps):
-        if moving:
-            scene.place(tn)
+        scene.place(tn)
         mujoco.mj_kinematics(m, d)  # for the distances: mj_inverse and mj_step compute the rest
         q_now = qpos[iq]
         executed[n] = q_now
