@@ -10,9 +10,9 @@ because a rotation by ``q`` about the unit axis ``a`` is ``R(q) = a a^T + cos q 
 sin q [a]_x`` (Rodrigues). ``T_k = T_parent(k) L_k`` then gives every frame. These two products
 build CasADi expressions of one configuration (``q`` of shape (n_joints, 1)), as products with
 sparse constant matrices so that constant zero factors are skipped, the graphs stay as small as a
-hand-expanded formula and CasADi takes their derivatives exactly; and numpy arrays of ``n`` configurations (``q`` of shape
-(n, n_joints)), each product over whole arrays, since a Python step per entry cost about 1 ms a
-call whatever ``n``.
+hand-expanded formula and CasADi takes their derivatives exactly; and numpy arrays of ``n``
+configurations (``q`` of shape (n, n_joints)), each product over whole arrays, since a Python step
+per entry cost about 1 ms a call whatever ``n``.
 """
 
 from __future__ import annotations
