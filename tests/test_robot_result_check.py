@@ -162,3 +162,31 @@ def test_a_half_space_to_stay_inside_is_checked_as_the_solid_beyond_it_and_a_con
     assert check_motion(arm, [0.0, 1.0], ready, obstacles)["min_obstacle_distance"] > 0
     low = world_obstacles(SafeSet(stay_inside=[HalfSpace([0, 0, 1], 0.4)]))[0]  # a ceiling at 0.4 m
     assert check_motion(arm, [0.0, 1.0], ready, low)["min_obstacle_distance"] < 0
+
+
+def test_a_box_to_stay_inside_is_checked_as_the_six_half_spaces_beyond_its_faces():
+    pytest.importorskip("mujoco")
+    from cdmp.robots import load_robot
+    from cdmp.robots.mujoco_check import check_motion, world_obstacles
+    from cdmp.safe_set import SafeSet
+    from cdmp.shapes import Box, HalfSpace
+
+    arm = load_robot("panda")
+    ready = np.array([[0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]] * 2)  # meshes up to z 0.78, x 0.35 m
+
+    def least(region):
+        obstacles, unchecked = world_obstacles(SafeSet(stay_inside=[region]))
+        assert unchecked == []
+        return check_motion(arm, [0.0, 1.0], ready, obstacles)["min_obstacle_distance"]
+
+    # each face alone near the arm: the box's distance is that face's half-space's, on either side
+    for axis, side, face in ((2, 1.0, 0.82), (0, 1.0, 0.42), (1, -1.0, -0.17)):
+        centre, half = np.zeros(3), np.full(3, 2.0)
+        centre[axis], half[axis] = side * (side * face - 1.0), 1.0
+        normal = np.zeros(3)
+        normal[axis] = side
+        box, plane = least(Box(centre, half)), least(HalfSpace(normal, side * face))
+        assert 0 < plane < 0.1 and box == pytest.approx(plane, abs=1e-9)
+    assert least(Box([0.0, 0.0, 0.0], [2.0, 2.0, 0.4])) < 0  # a ceiling at 0.4 m, through the hand
+    rounded = SafeSet(stay_inside=[Box([0.0, 0.0, 0.0], [2.0, 2.0, 2.0], rounding=0.1)])
+    assert world_obstacles(rounded) == ([], ["stay inside box"])

@@ -11,10 +11,13 @@ is evaluated only at the poses where it may be below the least distance of its k
 Obstacle geoms: sphere, box (a rounded box is checked as its unrounded box, which contains it),
 capsule, cylinder, half-space (a MuJoCo plane, solid on the side its normal points away from) and
 polytope (the convex hull of its vertices); a ``Moving`` one rides a mocap body placed at its
-time. Cones are not supported.
+time. Cones are not supported. A region to stay inside is checked as the solid outside it, for a
+half-space and an unrounded box (six half-spaces), not otherwise.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 
@@ -478,8 +481,9 @@ def world_obstacles(world):
     Returns
     -------
     obstacles : list of shapes
-        Every avoided shape it supports, and a half-space to stay inside as its complement (the
-        solid the arm must not enter).
+        Every avoided shape it supports, and a half-space or unrounded box to stay inside as its
+        complement (the solid the arm must not enter): a box's is the union of the six
+        half-spaces beyond its faces.
     unchecked : list of str
         The shapes it cannot take (cones, and any other region to stay inside), by ``kind``.
     """
@@ -493,6 +497,13 @@ def world_obstacles(world):
     for shape in [] if world is None else world.stay_inside:
         if isinstance(shape, shapes.HalfSpace):
             obstacles.append(shapes.HalfSpace(-shape.normal, -shape.offset))
+        elif isinstance(shape, shapes.Box) and shape.rounding == 0.0 and shape.dim == 3:
+            for axis, side in itertools.product(range(3), (1.0, -1.0)):
+                normal = np.zeros(3)
+                normal[axis] = side  # beyond the face x_axis = c + side h: side x_axis >= side c + h
+                obstacles.append(
+                    shapes.HalfSpace(-normal, -(side * shape.center[axis] + shape.half_extents[axis]))
+                )
         else:
             unchecked.append(f"stay inside {shape.kind}")
     return obstacles, unchecked
