@@ -7,20 +7,24 @@ minimum-jerk-timed curve through two or three random poses inside the joint limi
 arm itself on its meshes) and obstacles placed with MuJoCo so that the nominal motion's arm passes
 a few centimetres from them or through them: boxes, spheres, capsules, walls and tables (large
 boxes), two obstacles, a moving ball or box, a joint limit tightened (``joint_margin``) so that the
-nominal motion breaks it, a tool with an obstacle near it; and scenes that must be refused (a start
-in collision, a start outside the joint limits: exit 2, one line) or must not be certified (an
-obstacle covering the goal pose).
+nominal motion breaks it, a tool with an obstacle near it, a box workspace for the whole arm whose
+face cuts the nominal motion, a tool point kept between two planes that the nominal tool path
+leaves (and off a ball on it); and scenes that must be refused (a start in collision, a start
+outside the joint limits: exit 2, one line) or must not be certified (an obstacle covering the
+goal pose).
 
 The checker imports nothing from cdmp: it loads the model files themselves (robosuite's
 ``kinova3/robot.xml``; example-robot-data's Panda URDF with its fingers fixed closed and its SRDF's
 disabled pairs), adds the scenario's obstacles (read from the YAML) as MuJoCo geoms on mocap
-bodies, replays the exported 1 kHz ``q`` and takes ``mj_geomDistance`` of every robot geom /
-obstacle pair and every allowed self pair, and the joint-limit violations against the model's
-limits and against the scenario's tightened ones. A false certificate is a certified motion with a
-penetration (< 0) or a limit violation (> 1e-9 rad). Findings are appended to
+bodies, and a workspace box as six boxes beyond its faces, replays the exported 1 kHz ``q`` and
+takes ``mj_geomDistance`` of every robot geom / obstacle pair and every allowed self pair, the
+joint-limit violations against the model's limits and against the scenario's tightened ones, and
+the tool point (the flange's pose in MuJoCo times the tool offset) against the exact shapes of the
+tool's safe set. A false certificate is a certified motion with a penetration (< 0), a limit
+violation (> 1e-9 rad) or a tool point closer than its safe set's margin. Findings are appended to
 ``/work/audit_findings/FINDINGS.md`` with their scene files kept there.
 
-    python benchmarks/bench_robot_suite.py [--n 20] [--seed 0] [--out DIR] [--collocation]
+    python benchmarks/bench_robot_suite.py [--n 20] [--seed 0] [--out DIR] [--collocation] [--kinds K,...]
 
 (``--n`` scenes per robot; about 8 s per scene with the exact method on the shared 2-core
 machine; ``--collocation`` adds 2-3 minutes per scene, where joint-space collocation builds its NLP
@@ -52,9 +56,13 @@ CLEAR_ENDS = 0.06
 SELF_ENDS = 0.045
 FINDINGS = Path("/work/audit_findings")
 findings = [FINDINGS]  # the folder in use (--findings)
-VALID = ("box", "sphere", "capsule", "wall", "table", "two", "moving", "limit", "tool", "fold")
+OBSTACLES = ("box", "sphere", "capsule", "wall", "table", "two", "moving", "limit", "tool", "fold")
+SETS = ("workspace", "pen")  # the arm kept inside a box; the tool point kept in a slab (and off a ball)
+VALID = OBSTACLES + SETS
 REFUSED = ("start collides", "start outside")
-KINDS = VALID + ("moving late",) + REFUSED + ("goal covered",)
+KINDS = OBSTACLES + ("moving late",) + REFUSED + ("goal covered",) + SETS
+"""Kinds of scenes, in the order generated (scene ``i`` is of kind ``i`` modulo their number); the
+audits up to seed 161 ran without :data:`SETS` (``--kinds`` with the others reproduces them)."""
 TAIL = 60.0  # moving obstacles: the goal pose is checked this long after the exported motion (s)
 
 
@@ -117,6 +125,7 @@ class Checker:
     def __init__(self, arm, obstacles=(), tool=None):
         info = ARMS[arm]
         spec, disabled = info["spec"]()
+        self.tool = None if tool is None else np.asarray(tool, float)
         if tool is not None:
             spec.body(info["flange"]).add_geom(
                 name="tool",
@@ -131,6 +140,7 @@ class Checker:
         self.m = spec.compile()
         self.d = mujoco.MjData(self.m)
         m = self.m
+        self.flange = m.body(info["flange"]).id
         jid = [m.joint(n).id for n in info["joints"]]
         self.qadr = m.jnt_qposadr[jid]
         limited = m.jnt_limited[jid].astype(bool)
@@ -176,6 +186,17 @@ class Checker:
             mujoco.mj_kinematics(m, d)
             X[k], R[k] = d.geom_xpos, d.geom_xmat
         return X, R
+
+    def tool_points(self, q):
+        """The tool point in the base frame (n, 3) at joints q (n, 7): the flange body's pose
+        from MuJoCo's kinematics, times the tool offset."""
+        m, d = self.m, self.d
+        out = np.empty((len(q), 3))
+        for k in range(len(q)):
+            d.qpos[self.qadr] = q[k]
+            mujoco.mj_kinematics(m, d)
+            out[k] = d.xpos[self.flange] + d.xmat[self.flange].reshape(3, 3) @ self.tool
+        return out
 
     def distances(self, t, q, pairs=None):
         """Smallest signed distance (m, capped at DISTMAX) of each pair at each sample: (n, pairs).
@@ -230,6 +251,39 @@ def _centre(shape):
     if shape["type"] in ("capsule", "cylinder"):
         return 0.5 * (np.asarray(shape["a"], float) + np.asarray(shape["b"], float))
     return np.asarray(shape["center"], float)
+
+
+def _outside(box, thickness=1.0):
+    """Six boxes, one beyond each face of the scenario box ``box`` (dict), ``thickness`` thick and
+    wider than the box by it on every side: a convex geom is inside the box exactly where it is
+    clear of all six (for geoms within ``thickness`` of the box, as an arm's are), and its
+    distance to the box's boundary is its least distance to them."""
+    c, h = np.asarray(box["center"], float), np.asarray(box["half_extents"], float)
+    out = []
+    for axis in range(3):
+        for side in (-1.0, 1.0):
+            centre, half = c.copy(), h + thickness
+            centre[axis] += side * (h[axis] + thickness)
+            half[axis] = thickness
+            out.append({"type": "box", "center": list(centre), "half_extents": list(half)})
+    return out
+
+
+def _tool_clearance(tool_set, points):
+    """Least clearance (m) of the tool points (n, 3) over the scenario's ``tool_safe_set``
+    (halfspaces ``normal . x <= offset`` and boxes to stay inside, spheres to avoid), each
+    shape's exact distance, their plain minimum (no smoothing: it is larger than a smooth one)."""
+    clearance = [np.inf]
+    for shape in tool_set.get("stay_inside", []):
+        if shape["type"] != "halfspace":
+            raise NotImplementedError(shape["type"])
+        n = np.asarray(shape["normal"], float)
+        clearance.append(np.min((shape["offset"] - points @ n) / np.linalg.norm(n)))
+    for shape in tool_set.get("avoid", []):
+        if shape["type"] != "sphere":
+            raise NotImplementedError(shape["type"])
+        clearance.append(np.min(np.linalg.norm(points - shape["center"], axis=1) - shape["radius"]))
+    return float(min(clearance))
 
 
 def _geom(shape):
@@ -466,11 +520,84 @@ class Generator:
             ]
         elif kind == "goal covered":
             shapes = [self.obstacle(ball(), t, q, k=len(t) - 1, target=-0.03, clear=(True, False))]
+        elif kind == "workspace":
+            inside = self.workspace(t, q)
+            if inside is None:
+                return None
+            spec["safe_set"]["stay_inside"] = [_plain(inside)]
+        elif kind == "pen":
+            tool = [0.0, 0.0, float(u(0.05, 0.2))]
+            if Checker(self.arm, [], tool).distances(t[[0, -1]], q[[0, -1]]).min() < SELF_ENDS:
+                return None
+            robot["tool"], robot["tool_safe_set"] = tool, _plain(self.pen(t, q, tool))
         if any(s is None for s in shapes):
             return None
         if shapes:
             spec["safe_set"]["avoid"] = [_plain(s) for s in shapes]
         return (spec, *demo)
+
+    def workspace(self, t, q):
+        """A box for the whole arm to stay inside (dict), whose face along a random direction (up,
+        or out along x or y) cuts the nominal motion's meshes by up to 4 cm where they reach
+        furthest that way (or misses them by up to 1 cm), CLEAR_ENDS clear of the start and goal
+        poses; None if that face leaves them less room. The other faces are 2 m beyond the
+        arm."""
+        rng = self.rng
+        axis, side = [(2, 1.0), (0, 1.0), (0, -1.0), (1, 1.0), (1, -1.0)][rng.integers(0, 5)]
+        e = np.zeros(3)
+        e[axis] = side
+        half = np.full(3, 2.5)
+        half[axis] = 0.5
+        checker = Checker(self.arm, [{"type": "box", "center": [0, 0, 0], "half_extents": list(half)}])
+        k = np.r_[0 : len(t) : 5, len(t) - 1]
+        X, _ = checker.poses(t[k], q[k])
+        reach = X[:, checker.robot] @ e + checker.m.geom_rbound[checker.robot]  # (samples, geoms)
+        sample, geom = np.unravel_index(np.argmax(reach), reach.shape)
+        beyond = self.place(
+            checker, t, q, int(k[sample]), int(checker.robot[geom]), e, rng.uniform(-0.04, 0.01), 0
+        )
+        if beyond is None:
+            return None
+        ends = self.arm_distance(checker, t[[0, -1]], q[[0, -1]])
+        if ends.min() <= CLEAR_ENDS:
+            return None
+        face = np.asarray(beyond["center"]) @ e - 0.5
+        centre = np.zeros(3)
+        centre[axis] = side * (face - 1.5)
+        extents = np.full(3, 2.0)
+        extents[axis] = 1.5
+        return {"type": "box", "center": list(centre), "half_extents": list(extents)}
+
+    def pen(self, t, q, tool):
+        """A ``tool_safe_set`` (dict): the tool point kept between two parallel planes of random
+        normal, 1-4 cm beyond its start and goal on either side, which the nominal path leaves
+        (on one of 20 normals tried; else the last one); half of them also keep it off a ball
+        that the nominal path goes through, clear of the start and goal by 3 cm."""
+        rng, u = self.rng, self.rng.uniform
+        P = Checker(self.arm, [], tool).tool_points(q)
+        for _ in range(20):
+            n = rng.normal(size=3)
+            n /= np.linalg.norm(n)
+            s = P @ n
+            lo, hi = min(s[0], s[-1]) - u(0.01, 0.04), max(s[0], s[-1]) + u(0.01, 0.04)
+            if s.min() < lo - 0.005 or s.max() > hi + 0.005:
+                break
+        out = {
+            "stay_inside": [
+                {"type": "halfspace", "normal": list(n), "offset": float(hi)},
+                {"type": "halfspace", "normal": list(-n), "offset": float(-lo)},
+            ],
+            "blend": float(u(0.0, 0.002)),
+            "margin": float(u(0.0005, 0.003)),
+        }
+        if rng.random() < 0.5:
+            k = int(u(0.3, 0.7) * len(t))
+            centre = P[k] + rng.normal(0.0, 0.005, 3)
+            room = min(np.linalg.norm(P[0] - centre), np.linalg.norm(P[-1] - centre)) - 0.03
+            if room > 0.01:
+                radius = float(min(u(0.01, 0.04), room))
+                out["avoid"] = [{"type": "sphere", "center": list(centre), "radius": radius}]
+        return out
 
     def limit_scene(self, spec):
         """A joint's limit tightened (``joint_margin``) between the start and goal values and the
@@ -546,21 +673,45 @@ def solve(path, method_args):
 def audit(arm, path, motion):
     """The independent check of an exported motion against the scenario file ``path``."""
     spec = yaml.safe_load(path.read_text())
-    robot = spec["robot"]
-    checker = Checker(arm, spec["safe_set"].get("avoid", []), robot.get("tool"))
+    robot, world = spec["robot"], spec["safe_set"]
+    inside = world.get("stay_inside", [])
+    if any(s["type"] != "box" or "velocity" in s for s in inside):
+        raise NotImplementedError("a workspace other than a box at rest")
+    obstacles = world.get("avoid", []) + [b for box in inside for b in _outside(box)]
+    checker = Checker(arm, obstacles, robot.get("tool"))
     t, q = motion
     if any("velocity" in s for s in checker.obstacles):  # the arm rests at its goal; they go on
         tail = np.arange(t[-1] + 0.01, t[-1] + TAIL, 0.01)
         t, q = np.r_[t, tail], np.vstack([q, np.repeat(q[-1:], len(tail), axis=0)])
     found = checker.replay(t, q)
     margin = np.asarray(robot.get("joint_margin") or 0.0, float)
+    tool_set = robot.get("tool_safe_set")
+    # the tool point's clearance beyond its safe set's margin, which the certificate claims
+    tool = (
+        None if tool_set is None else _tool_clearance(tool_set, checker.tool_points(q)) - tool_set["margin"]
+    )
     return {
         "obstacle": found["obstacle"][0],
         "self": found["self"][0],
         "where": min(found.values(), key=lambda f: f[0])[1],
         "limit": checker.limit_violation(q),
         "tightened limit": checker.limit_violation(q, margin),
+        "tool": tool,
     }
+
+
+def false_certificate(check):
+    """Whether the independent ``check`` (:func:`audit`) of a certified motion contradicts it: a
+    penetration of the real meshes (an obstacle, the outside of a workspace, the arm itself), a
+    joint beyond its limit or its tightened limit (1e-9 rad), or the tool point closer to the
+    boundary of its safe set than that set's margin (1 um: the exported samples are integrated
+    again at the control rate)."""
+    return (
+        min(check["obstacle"], check["self"]) < 0
+        or check["limit"] > 1e-9
+        or check["tightened limit"] > 1e-9
+        or (check["tool"] is not None and check["tool"] < -1e-6)
+    )
 
 
 def record(title, path, lines):
@@ -606,8 +757,7 @@ def run_scene(arm, kind, path, method_args):
         return row
     mine = row["check"] = audit(arm, path, motion)
     numbers = said + [f"independent checker: {mine}", f"cdmp mujoco_check: {row['cdmp_check']}"]
-    false = min(mine["obstacle"], mine["self"]) < 0 or mine["limit"] > 1e-9 or mine["tightened limit"] > 1e-9
-    if false:
+    if false_certificate(mine):
         record(f"{arm} {kind}: FALSE CERTIFICATE", path, numbers)
     if kind in REFUSED or kind == "goal covered":
         record(f"{arm} {kind}: certified although it should not be", path, numbers)
@@ -650,9 +800,9 @@ def report(rows):
         certified = [r for r in sel if r.get("certified")]
         print(
             "\n| certified scene | kind | min h (proved >=) | real meshes: obstacles / self (m) | closest "
-            "| joint limit / tightened (rad) | cdmp's check (m) | total s | wall s |"
+            "| joint limit / tightened (rad) | tool beyond its margin (m) | cdmp's check (m) | total s | wall s |"
         )
-        print("|---|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for r in certified:
             c = r["check"]
             where = (
@@ -661,15 +811,10 @@ def report(rows):
             print(
                 f"| {r['arm']} {r['name']} | {r['kind']} | {r['min_h']:.4f} ({r['lower_bound']:.4f}) | "
                 f"{c['obstacle']:.4f} / {c['self']:.4f} | {where} | {c['limit']:.1e} / {c['tightened limit']:.1e} | "
+                f"{'-' if c['tool'] is None else format(c['tool'], '.4f')} | "
                 f"{r['cdmp_check'].get('min_distance', float('nan')):.4f} | {r['total']:.2f} | {r['wall']:.1f} |"
             )
-        false = [
-            r
-            for r in certified
-            if min(r["check"]["obstacle"], r["check"]["self"]) < 0
-            or r["check"]["limit"] > 1e-9
-            or r["check"]["tightened limit"] > 1e-9
-        ]
+        false = [r for r in certified if false_certificate(r["check"])]
         print(f"\nFALSE CERTIFICATES: {len(false)}" + "".join(f"\n  {r['kind']}: {r['path']}" for r in false))
         solved = [r for r in sel if "total" in r]
         clearance = [min(r["check"]["obstacle"], r["check"]["self"]) for r in certified]
@@ -693,7 +838,14 @@ def main():
     parser.add_argument(
         "--findings", type=Path, default=FINDINGS, help=f"where findings go (default {FINDINGS})"
     )
+    parser.add_argument(
+        "--kinds", default=",".join(KINDS), help="the kinds generated in turn, by name, comma-separated"
+    )
     args = parser.parse_args()
+    kinds = args.kinds.split(",")
+    unknown = sorted(set(kinds) - set(KINDS))
+    if unknown:
+        parser.error(f"--kinds: unknown {', '.join(unknown)} (known: {', '.join(KINDS)})")
     findings[0] = args.findings
     methods = [["--method", "exact"]] + (
         [["--method", "collocation", "--points", "50"]] if args.collocation else []
@@ -704,7 +856,7 @@ def main():
         folder.mkdir(parents=True, exist_ok=True)
         generator = Generator(arm, np.random.default_rng([args.seed, a]))
         for i in range(args.n):
-            kind = KINDS[i % len(KINDS)]
+            kind = kinds[i % len(kinds)]
             made = next(filter(None, (generator.scene(kind) for _ in range(10))), None)
             if made is None:
                 print(f"{arm} {i:03d} {kind}: no scene could be placed", file=sys.stderr)
