@@ -114,3 +114,22 @@ def test_fixed_joints_must_name_joints_of_a_urdf_and_are_refused_for_an_mjcf():
     assert (
         load_robot(str(BUILTIN["kinova_gen3"]["file"]())).joint_names == load_robot("kinova_gen3").joint_names
     )
+
+
+def test_a_tool_is_mounted_where_the_arm_stops_branching_unless_a_flange_is_named():
+    from cdmp.errors import FieldError
+    from cdmp.robots.model import BUILTIN
+
+    fingers = ["panda_finger_joint1", "panda_finger_joint2"]
+    panda = str(BUILTIN["panda"]["file"]())
+    # the Panda's URDF lists its fingers last; the hand is where the chain branches into them
+    assert load_robot(panda, fixed_joints=fingers).flange == "panda_hand"
+    assert load_robot(str(BUILTIN["kinova_gen3"]["file"]())).flange == "right_hand"
+    tcp = load_robot(panda, tool=[0, 0, 0.1], fixed_joints=fingers, flange="panda_hand_tcp")
+    q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    same = load_robot("panda", tool=[0, 0, 0.1]).tool_point(NUMPY, q)
+    assert np.allclose(tcp.tool_point(NUMPY, q), same, atol=1e-12)
+    with pytest.raises(
+        FieldError, match=r"flange names no link of panda.urdf: 'panda_hnd' \(its links: panda_link0,"
+    ):
+        load_robot(panda, fixed_joints=fingers, flange="panda_hnd")

@@ -218,6 +218,39 @@ def test_the_pandas_own_urdf_loads_by_path_with_its_fingers_fixed(tmp_path):
     goal = (0.3, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
     arm = load_scenario(write(tmp_path, scenario, start=ready, goal=goal)).robot
     assert arm.joint_names == [f"panda_joint{j}" for j in range(1, 8)]
+    # its SRDF's disabled pairs, and the built-in's flange, when the scenario names them
+    srdf = urdf.parents[1] / "srdf" / "panda.srdf"
+    scenario["robot"].update(srdf=str(srdf), flange="panda_hand_tcp")
+    from cdmp.robots import load_robot
+
+    named = load_scenario(write(tmp_path, scenario, start=ready, goal=goal)).robot
+    builtin = load_robot("panda")
+    assert len(arm.self_pairs) > len(named.self_pairs) == len(builtin.self_pairs)
+    assert named.flange == builtin.flange == "panda_hand_tcp" != arm.flange
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("flange", "hand", "robot.flange names no link of two.urdf: 'hand' (its links: "),
+        ("srdf", "missing.srdf", "robot.srdf must be the path of an existing .srdf file, got 'missing.srdf'"),
+        ("srdf", "two.urdf", "robot.srdf must be the path of an existing .srdf file, got 'two.urdf'"),
+    ],
+)
+def test_a_flange_that_is_no_link_or_an_srdf_that_is_no_srdf_file_exits_2_naming_the_field(
+    tmp_path, capsys, field, value, message
+):
+    pytest.importorskip("mujoco")
+    (tmp_path / "two.urdf").write_text(TWO_LINK_URDF)
+    path = write(
+        tmp_path,
+        {**TWO_LINK, "robot": {"urdf": "two.urdf", field: value}},
+        start=(-0.5, 0.3),
+        goal=(0.5, 0.3),
+    )
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and "\n" not in err and not (tmp_path / "r.json").exists()
 
 
 ONE_ROBOT = "robot needs exactly one of 'model' (kinova_gen3, panda or a path), 'urdf' or 'mjcf' (a path)"

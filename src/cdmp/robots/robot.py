@@ -104,7 +104,10 @@ class Robot:
         self.max_velocity = None if max_velocity is None else np.asarray(max_velocity, float)
         self.max_acceleration = None if max_acceleration is None else np.asarray(max_acceleration, float)
         if flange not in chain.names:
-            raise ValueError(f"flange: no link named {flange!r} in {model_file}")
+            raise FieldError(
+                "flange",
+                f"names no link of {Path(model_file).name}: {flange!r} (its links: {', '.join(chain.names)})",
+            )
         self.flange = flange
         self.flange_index = chain.names.index(flange)
         self.tool = np.zeros(3) if tool is None else np.asarray(tool, float).reshape(3)
@@ -245,6 +248,17 @@ def _stored_cover_name(path):
     return None
 
 
+def default_flange(chain):
+    """The link a tool is mounted on when none is named: from the link the last joint moves,
+    down its only child while there is one. The Panda's own URDF branches at ``panda_hand``
+    (into its TCP frame and two fingers): the hand, not its last-listed finger."""
+    moving = np.flatnonzero(np.asarray(chain.joint) >= 0)
+    k = int(moving[np.argmax(np.asarray(chain.joint)[moving])])
+    while len(children := np.flatnonzero(np.asarray(chain.parent) == k)) == 1:
+        k = int(children[0])
+    return chain.names[k]
+
+
 def _batch(ns, q):
     return np.atleast_2d(np.asarray(q, float)) if ns is NUMPY else q
 
@@ -262,7 +276,8 @@ def load_robot(
     lower, upper : array (n_joints,), optional
         Narrow the file's joint limits (radians); a value outside the file's range is refused.
     flange : str, optional
-        Link whose frame carries the tool (default: built-in's flange, else the last link).
+        Link whose frame carries the tool (default: a built-in's flange, else
+        :func:`default_flange`).
     srdf : path, optional
         SRDF whose ``disable_collisions`` pairs are left out of the self-collision pairs.
     fixed_joints : list of str, optional
@@ -329,7 +344,7 @@ def load_robot(
         joint_names,
         limits,
         covers,
-        flange or chain.names[-1],
+        flange or default_flange(chain),
         fixed,
         disabled,
         spec["max_velocity"] if spec else None,

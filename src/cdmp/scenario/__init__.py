@@ -185,6 +185,7 @@ class Scenario:
             result.robot = {
                 "model": self.robot.name,
                 "joint_names": list(self.robot.joint_names),
+                "flange": getattr(self.robot, "flange", None),  # the link the tool is on, for a model's
                 "lipschitz": self.problem.safe_set.lipschitz,
             }
             result.trajectory["tool"] = self.robot.tool_point(NUMPY, result.trajectory["y"])

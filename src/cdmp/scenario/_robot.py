@@ -39,10 +39,19 @@ def _robot(file, spec):
             file,
             f"robot.{field} must be the path of a {' or '.join(ROBOT_SOURCES[field])} file, got {model!r}",
         )
+    given = {
+        k: getattr(spec, k)
+        for k in ("lower", "upper", "fixed_joints", "flange")
+        if getattr(spec, k) is not None
+    }
+    if spec.srdf is not None:
+        srdf = file.parent / spec.srdf
+        if not spec.srdf.lower().endswith(".srdf") or not srdf.is_file():
+            raise ScenarioError(
+                file, f"robot.srdf must be the path of an existing .srdf file, got {spec.srdf!r}"
+            )
+        given["srdf"] = srdf
     try:
-        given = {
-            k: getattr(spec, k) for k in ("lower", "upper", "fixed_joints") if getattr(spec, k) is not None
-        }
         return load_robot(model, tool=spec.tool, **given)
     except FieldError as err:
         raise ScenarioError(file, f"robot.{err}") from None

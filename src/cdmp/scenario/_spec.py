@@ -198,6 +198,8 @@ class RobotSpec(_Spec):
     urdf: str | None = None  # a path, relative to the scenario file, like model's
     mjcf: str | None = None
     tool: Vector | None = None  # tool point in the flange frame (m)
+    flange: str | None = None  # the link carrying the tool (default: the model's flange)
+    srdf: str | None = None  # an SRDF whose disable_collisions pairs are no self pairs (a path)
     lower: Vector | None = None  # joint limits narrower than the model file's (rad), one per joint
     upper: Vector | None = None
     fixed_joints: list[str] | None = None  # a URDF's joints held at zero (e.g. a gripper's fingers)
