@@ -62,6 +62,28 @@ def test_a_urdf_by_path_is_loaded_with_its_limits_a_cover_and_an_override(tmp_pa
     assert _generated_covers.cache_info().hits == hits + 1
 
 
+def test_a_generated_cover_is_kept_on_disk_and_read_back_only_where_it_is_proved_again(tmp_path, monkeypatch):
+    from cdmp.robots import robot as robots
+
+    monkeypatch.setenv("CDMP_CACHE", str(tmp_path / "cache"))
+    path = tmp_path / "two.urdf"
+    path.write_text(TWO_LINK_URDF)
+    made = load_robot(str(path))
+    (saved,) = (tmp_path / "cache").glob("*.npy")
+    generate, generated = robots.link_covers, []
+    monkeypatch.setattr(robots, "link_covers", lambda *args: generated.append(1) or generate(*args))
+    robots._generated_covers.cache_clear()  # as in a new process: read from the file
+    again = load_robot(str(path))
+    assert generated == [] and np.array_equal(again.radii, made.radii)
+    assert np.array_equal(again.sphere_link, made.sphere_link)
+    # a file whose balls no longer contain the meshes (damaged, or edited) is not believed
+    rows = np.load(saved)
+    rows[:, 4] *= 0.9
+    np.save(saved, rows)
+    robots._generated_covers.cache_clear()
+    assert np.array_equal(load_robot(str(path)).radii, made.radii) and generated == [1]
+
+
 def test_unknown_model_is_refused_in_one_line():
     with pytest.raises(ValueError, match="kinova_gen3, panda or a .urdf") as error:
         load_robot("ur5")

@@ -14,6 +14,10 @@ only mislead a solver, never a certificate, which integrates the motion and eval
 the one array it reads from here, RK4's responses on its two grids (:func:`mapped`), is used only
 when the sums of its words saved with it check (a damaged, swapped or moved word fails them).
 
+The sphere cover generated for a robot given by its own file (minutes of work) is kept the same
+way, and a certificate rests on it: it is taken only after the cover's criterion has been checked
+again on the file's meshes (:func:`cdmp.robots.robot._generated_covers`).
+
 The exact method's point functions of a robot arm are evaluated by CasADi's virtual machine about
 ten times slower than as compiled C: a process that plans with the same functions a second time
 (a re-plan, or a new planner of a known arm structure) has them compiled by the system's C
@@ -154,18 +158,20 @@ def _used(path):
         pass
 
 
-def cached(key, compute, code=("dmp.py",)):
+def cached(key, compute, code=("dmp.py",), valid=None):
     """The array ``compute()``, read from the cache if a process saved it under ``key`` (bytes)
     before, else computed and saved; ``code`` are the modules (paths in the package) that
-    compute it, whose every change makes a new entry. A cache that cannot be read or written is
-    passed by."""
+    compute it, whose every change makes a new entry. A value read is taken only if
+    ``valid(value)`` (if given) says so, else computed and saved again. A cache that cannot be
+    read or written is passed by."""
     path = _path(key, code)
     if path is None:
         return compute()
     try:
         value = np.load(path)
-        _used(path)
-        return value
+        if valid is None or valid(value):
+            _used(path)
+            return value
     except (OSError, ValueError, EOFError):
         pass
     value = compute()

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cdmp import _cache
 from cdmp.errors import FieldError
 from cdmp.robots import cover as _cover
 from cdmp.robots import model as _model
@@ -33,27 +34,40 @@ def cover_file(name):
     return resources.files("cdmp.robots") / "data" / f"{name}_cover.json"
 
 
+def link_vertices(m, chain):
+    """The vertices of every link's collision geometry, in the link's frame: ``{link name: (k,
+    3) array}``, in the order of the links' indices."""
+    geoms = _model.collision_geoms(m)
+    return {
+        chain.names[link]: np.vstack([_model.geom_vertices(m, g) for g, k in geoms if k == link])
+        for link in sorted({k for _, k in geoms})
+    }
+
+
 def link_covers(m, chain, max_edge=COVER_MAX_EDGE):
     """Generate the cover of every link with collision geometry: ``{link name: (centers, radii)}``
     (centres in the link's frame)."""
-    out = {}
-    geoms = _model.collision_geoms(m)
-    for link in sorted({k for _, k in geoms}):
-        vertices = np.vstack([_model.geom_vertices(m, g) for g, k in geoms if k == link])
-        out[chain.names[link]] = _cover.cover_hull(vertices, max_edge=max_edge)
-    return out
+    return {name: _cover.cover_hull(v, max_edge=max_edge) for name, v in link_vertices(m, chain).items()}
 
 
 def link_excess(m, chain, covers):
     """Proved bound (m) of how far each link's cover reaches beyond the convex hull of its
     collision geometry (:func:`cover.excess_bound`): ``{link name: excess}``."""
-    geoms = _model.collision_geoms(m)
-    out = {}
-    for link, (centers, radii) in covers.items():
-        k = chain.names.index(link)
-        hull = _cover.hull_mesh(np.vstack([_model.geom_vertices(m, g) for g, b in geoms if b == k]))
-        out[link] = float(_cover.excess_bound(hull, centers, radii).max())
-    return out
+    vertices = link_vertices(m, chain)
+    return {
+        link: float(_cover.excess_bound(_cover.hull_mesh(vertices[link]), centers, radii).max())
+        for link, (centers, radii) in covers.items()
+    }
+
+
+def covers_contain(vertices, covers, max_edge=COVER_MAX_EDGE):
+    """Whether ``covers`` (``{link name: (centers, radii)}``) meet the criterion of
+    :mod:`cdmp.robots.cover` for the links' collision geometry ``vertices`` (:func:`link_vertices`):
+    the same links, and every triangle of each hull's subdivided surface inside one ball."""
+    return list(covers) == list(vertices) and all(
+        np.all(_cover.covering_ball(_cover.surface_triangles(_cover.hull_mesh(v), max_edge), *covers[n]) >= 0)
+        for n, v in vertices.items()
+    )
 
 
 def _joints_between(chain, a, b):
@@ -227,12 +241,31 @@ class Robot:
 
 @functools.lru_cache(maxsize=8)
 def _generated_covers(path, mtime, fixed_joints):
-    """Covers of a model file without stored ones, generated once per process and file version
-    (``mtime`` is part of the key), since generating takes seconds to minutes; and their
-    :func:`link_excess`."""
+    """Covers of a model file without stored ones, and their :func:`link_excess`: made once per
+    process and file version (``mtime`` is part of the key). Generating them takes seconds to
+    minutes (the Panda's: 27 s), so they are kept in the cache on disk (:func:`cdmp._cache.cached`),
+    by the links' collision geometry; a certificate rests on them, so the ones read from it are
+    taken only where :func:`covers_contain` proves them again on this file's meshes (0.4 s for
+    the Panda's), else generated again."""
     m, _ = _model.compile_model(path, fixed_joints)
     chain, _, _ = _model.chain_from_model(m)
-    covers = link_covers(m, chain)
+    vertices = link_vertices(m, chain)
+    names = list(vertices)
+    key = repr((names, COVER_MAX_EDGE)).encode() + b"".join(v.tobytes() for v in vertices.values())
+
+    def unpacked(rows):  # rows (spheres, 5): link index, centre, radius
+        return {n: (rows[rows[:, 0] == i, 1:4], rows[rows[:, 0] == i, 4]) for i, n in enumerate(names)}
+
+    def generate():
+        covers = link_covers(m, chain)
+        return np.vstack(
+            [np.column_stack([np.full(len(r), i), c, r]) for i, (c, r) in enumerate(covers.values())]
+        )
+
+    def valid(rows):
+        return rows.ndim == 2 and rows.shape[1] == 5 and covers_contain(vertices, unpacked(rows))
+
+    covers = unpacked(_cache.cached(key, generate, code=("robots/cover.py",), valid=valid))
     return covers, link_excess(m, chain, covers)
 
 
