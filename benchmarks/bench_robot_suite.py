@@ -57,7 +57,10 @@ SELF_ENDS = 0.045
 FINDINGS = Path("/work/audit_findings")
 findings = [FINDINGS]  # the folder in use (--findings)
 OBSTACLES = ("box", "sphere", "capsule", "wall", "table", "two", "moving", "limit", "tool", "fold")
-SETS = ("workspace", "pen")  # the arm kept inside a box; the tool point kept in a slab (and off a ball)
+SETS = ("workspace", "pen", "cartesian")
+"""The arm kept inside a box; the tool point kept in a slab (and off a ball); a ball or box by a
+link with the demonstration a tool-point path (``space: cartesian``) that cdmp's IK turns into
+joint angles."""
 VALID = OBSTACLES + SETS
 REFUSED = ("start collides", "start outside")
 KINDS = OBSTACLES + ("moving late",) + REFUSED + ("goal covered",) + SETS
@@ -187,15 +190,16 @@ class Checker:
             X[k], R[k] = d.geom_xpos, d.geom_xmat
         return X, R
 
-    def tool_points(self, q):
+    def tool_points(self, q, tool=None):
         """The tool point in the base frame (n, 3) at joints q (n, 7): the flange body's pose
-        from MuJoCo's kinematics, times the tool offset."""
+        from MuJoCo's kinematics, times the tool offset (default: the checker's tool)."""
         m, d = self.m, self.d
+        tool = self.tool if tool is None else np.asarray(tool, float)
         out = np.empty((len(q), 3))
         for k in range(len(q)):
             d.qpos[self.qadr] = q[k]
             mujoco.mj_kinematics(m, d)
-            out[k] = d.xpos[self.flange] + d.xmat[self.flange].reshape(3, 3) @ self.tool
+            out[k] = d.xpos[self.flange] + d.xmat[self.flange].reshape(3, 3) @ tool
         return out
 
     def distances(self, t, q, pairs=None):
@@ -477,7 +481,11 @@ class Generator:
         def box():
             return {"type": "box", "center": [0, 0, 0], "half_extents": [float(x) for x in u(0.02, 0.08, 3)]}
 
-        if kind in ("box", "sphere", "tool", "moving"):
+        if kind == "cartesian":  # the tool point's path, from the start pose on
+            spec["start"] = [float(x) for x in q[0]]
+            spec["demonstration"] = {"space": "cartesian"}
+            demo = demo[0], self.bare.tool_points(demo[1], np.zeros(3))
+        if kind in ("box", "sphere", "tool", "moving", "cartesian"):
             pick = {"box": box, "sphere": ball}.get(kind, rng.choice([box, ball]))
             if kind == "tool":
                 tool = [0.0, 0.0, float(u(0.05, 0.25))]
@@ -863,11 +871,13 @@ def main():
                 continue
             spec, t, q = made
             path = folder / f"{i:03d}.yaml"
-            csv = path.with_name(f"{i:03d}_joints.csv")
-            header = "t," + ",".join(f"q{j}" for j in range(1, 8))
+            joints = q.shape[1] == 7  # else a tool-point path
+            csv = path.with_name(f"{i:03d}_{'joints' if joints else 'tool'}.csv")
+            header = "t," + (",".join(f"q{j}" for j in range(1, 8)) if joints else "x,y,z")
             np.savetxt(csv, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.9f")
+            demonstration = {**spec.get("demonstration", {}), "file": csv.name}
             path.write_text(
-                f"# {arm}, {kind}\n" + yaml.safe_dump(_plain(dict(spec, demonstration={"file": csv.name})))
+                f"# {arm}, {kind}\n" + yaml.safe_dump(_plain(dict(spec, demonstration=demonstration)))
             )
             for method in methods:
                 row = run_scene(arm, kind, path, method)

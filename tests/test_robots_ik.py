@@ -1,7 +1,7 @@
 """The inverse kinematics of the tool point (``cdmp.robots.ik``): it meets points the arm can
 reach, keeps inside the joint limits less the margin where it cannot, says how far it stayed
-and whether a joint sat at its bound, resolves redundancy by the rest posture and follows a path
-continuously. The toy arms (tests/toy_robot.py) stand in where the model does not matter."""
+and whether a joint sat at its bound, resolves redundancy by the seed (else the rest posture) and
+follows a path continuously. The toy arms (tests/toy_robot.py) stand in where the model does not matter."""
 
 import numpy as np
 import pytest
@@ -58,18 +58,34 @@ def test_a_point_out_of_reach_gets_the_closest_pose_and_its_distance():
     assert not solution.at_limit[0]
 
 
-def test_of_a_redundant_arms_poses_the_one_nearest_the_rest_posture_is_chosen():
+def test_of_a_redundant_arms_poses_the_one_nearest_the_seed_is_chosen_else_nearest_the_rest_posture():
     arm = toy_arm7()
     rest = rest_posture(arm)
     assert np.array_equal(rest, np.zeros(7))  # the middle of its limits
     pose = np.array([0.3, 0.5, -0.2, 0.8, 0.1, -0.4, 0.2])
     target = arm.tool_point(NUMPY, pose[None])[0]
-    q = ToolIK(arm).solve(target[None], seed=pose).q[0]
+    q = ToolIK(arm).solve(target[None]).q[0]  # no seed: the rest posture is the reference
     assert np.linalg.norm(arm.tool_point(NUMPY, q[None])[0] - target) <= 1e-9
     assert np.linalg.norm(q - rest) < np.linalg.norm(pose - rest) - 0.1  # moved along the self-motion
-    # where rest itself puts the tool, the IK returns rest, from any nearby start
-    home = arm.tool_point(NUMPY, rest[None])
-    np.testing.assert_allclose(ToolIK(arm).solve(home, seed=pose * 0.2).q[0], rest, atol=1e-6)
+    # a seed that puts the tool there is the pose (a start pose is where a taught path begins)
+    np.testing.assert_allclose(ToolIK(arm).solve(target[None], seed=pose).q[0], pose, atol=1e-6)
+    # one pose nearest the rest posture (pose's default reference), from any nearby start
+    home = arm.tool_point(NUMPY, rest[None])[0]
+    np.testing.assert_allclose(ToolIK(arm).pose(home, seed=pose * 0.2)[0], rest, atol=1e-6)
+
+
+def test_a_path_from_a_start_pose_begins_there_and_moves_the_joints_as_little_as_the_tool():
+    arm = toy_arm7()
+    start = np.array([0.3, 0.5, -0.2, 0.8, 0.1, -0.4, 0.2])  # far from the rest posture (zero)
+    s = np.linspace(0.0, 1.0, 101)[:, None]
+    path = arm.tool_point(NUMPY, start[None]) + s * [0.05, -0.05, 0.03]
+    solution = ToolIK(arm, joint_margin=0.05).solve(path, seed=start)
+    assert solution.max_error <= 1e-9
+    np.testing.assert_allclose(solution.q[0], start, atol=1e-6)
+    assert np.abs(np.diff(solution.q, axis=0)).max() < 0.02  # the tool moves 0.8 mm a sample
+    # back along the path, back to the start: the poses depend on the tool point, not on the way
+    back = ToolIK(arm, joint_margin=0.05).solve(path[::-1], seed=start)
+    np.testing.assert_allclose(back.q[::-1], solution.q, atol=1e-6)
 
 
 def test_along_a_path_the_poses_change_as_little_as_the_tool_point_does():

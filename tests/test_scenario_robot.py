@@ -7,6 +7,7 @@ of the scenario's own rules stand a tiny fake arm in for them (the toy arm of te
 import json
 import sys
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ import yaml
 from conftest import min_jerk_demo
 from toy_robot import toy_arm
 
+import cdmp
 from cdmp.cli import main
 from cdmp.joint_safe_set import JointSafeSet
 from cdmp.scenario import ScenarioError, load_scenario
@@ -45,8 +47,10 @@ SWEEP = {
 
 @pytest.fixture
 def toy_models(monkeypatch):
-    """``cdmp.robots`` knowing one model, ``toy3``."""
+    """``cdmp.robots`` knowing one model, ``toy3``; its submodules (the IK) are the real ones,
+    whether or not a test before imported them."""
     module = types.ModuleType("cdmp.robots")
+    module.__path__ = [str(Path(cdmp.__file__).parent / "robots")]
 
     def load_robot(model, tool=None):
         if model != "toy3":
@@ -398,6 +402,7 @@ def test_a_goal_past_a_joint_limit_less_the_margin_is_refused_naming_the_joint(t
     text = refused(tmp_path, SWEEP, goal=(1.0, -0.3, 2.88))
     assert "goal [1.0, -0.3, 2.88] is not in the safe set" in text
     assert "worst term: the upper limit of joint joint3 (-0.03 rad: q = 2.88 against 2.85" in text
+    assert text.endswith("the limit less the joint margin), less the margin 0.005")  # h takes it off too
 
 
 def test_a_start_with_the_tool_point_in_its_keep_out_is_refused_naming_the_tools_shape(tmp_path, toy_models):
@@ -465,6 +470,20 @@ def test_the_joint_demonstration_of_a_cartesian_one_puts_the_tool_on_every_sampl
     np.testing.assert_allclose(toy_arm().tool_point(NUMPY, Q), P, atol=1e-6)
     np.testing.assert_allclose(Q[0], TOY_START, atol=1e-6)  # the search starts at `start`
     assert scenario.ik["max_error"] <= 1e-6 and scenario.ik["samples"] == len(T)
+
+
+def test_the_ik_keeps_a_cartesian_demonstration_inside_the_limits_less_every_margin_h_takes_off(
+    tmp_path, toy_models
+):
+    # the path ends where the elbow would be past its limit (2.9 rad): the IK pins it there, less the
+    # joint margin 0.05 and the safe set's margin 0.005 and blend 0.01, which h takes off that term
+    # too (pinned at the joint margin alone, the goal was refused at h = -0.005)
+    scenario = {**CARTESIAN, "demonstration": {"ik_tolerance": 0.05}}
+    path, T, P = write_cartesian(tmp_path, scenario, toy_arm(), TOY_START, [1.0, -0.3, 2.95])
+    loaded = load_scenario(path)
+    _, Q = loaded.demonstration
+    assert Q[:, 2].max() == pytest.approx(2.9 - 0.05 - 0.005 - 0.01, abs=1e-9)
+    assert loaded.ik["at_limit"] and loaded.problem.safe_set.h(Q[-1:], [T[-1]])[0] > 0
 
 
 def test_a_cartesian_goal_is_the_pose_the_ik_finds_for_it(tmp_path, toy_models):

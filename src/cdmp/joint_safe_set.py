@@ -354,7 +354,12 @@ class JointSafeSet:
         (one line): which joint limit, which world shape against a sphere of which link, which
         self pair of links, or which shape of the tool point's set, and the term's value; for a
         term of the cover, how far the cover may reach beyond the meshes (the robot's
-        ``cover_excess``, m by link name, where it has one)."""
+        ``cover_excess``, m by link name, where it has one); and the margin ``h`` takes off
+        them."""
+        less = f", less the margin {self.margin:.4g}" if self.margin else ""
+        return self._worst_term(x, t) + less
+
+    def _worst_term(self, x, t):
         q = np.asarray(x, dtype=float).reshape(1, self.dim)
         T = self._terms(NUMPY, q, t, self.params(), bounded=False)[:, 0]
         k = int(np.argmin(T))

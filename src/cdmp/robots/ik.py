@@ -1,18 +1,22 @@
 """Inverse kinematics of the tool point, inside the joint limits, continuous along a path.
 
-For a target ``y`` (base frame, m), the pose is the one nearest a rest posture that puts the tool
-point there::
+For a target ``y`` (base frame, m), the pose is the one nearest a reference posture ``q_ref``
+that puts the tool point there::
 
-    min_q  1/2 |q - q_rest|^2     s.t.  p(q) = y,   lo <= q <= hi             (exact)
+    min_q  1/2 |q - q_ref|^2     s.t.  p(q) = y,   lo <= q <= hi             (exact)
 
 with ``p`` the robot's tool-point FK (written once over the namespace; CasADi gives its exact
-derivatives), solved by CasADi's SQP (``sqpmethod``) with DAQP for its QPs. The rest posture
-resolves a redundant arm's self-motion; the joint limits (less a margin) are bounds. Along a
-path, sample ``k`` starts at sample ``k - 1``'s pose, so the joint path is as continuous as the
-targets. Where that fails (a point out of reach, or no step that stays in the bounds), the pose
-is the closest one the limits allow::
+derivatives), solved by CasADi's SQP (``sqpmethod``) with DAQP for its QPs. ``q_ref`` resolves a
+redundant arm's self-motion: along a path it is the seed (the scenario's start, else a rest
+posture), and sample ``k``'s search starts at sample ``k - 1``'s pose, so the joint path begins
+at the start when the start puts the tool on the first point, is as continuous as the targets,
+and closes where the path closes. (With the rest posture as ``q_ref`` whatever the start, Gen3
+paths from a start 3-4 rad away from it began there instead and jumped by up to 3.6 rad between
+samples where the pose nearest it changed branch.) The joint limits (less a margin) are bounds.
+Where the exact problem fails (a point out of reach, or no step that stays in the bounds), the
+pose is the closest one the limits allow::
 
-    min_q  1/2 |p(q) - y|^2 + 1/2 w^2 |q - q_rest|^2     s.t.  lo <= q <= hi   (closest)
+    min_q  1/2 |p(q) - y|^2 + 1/2 w^2 |q - q_ref|^2     s.t.  lo <= q <= hi   (closest)
 
 solved by IPOPT (an SQP on it stalls: its Hessian is indefinite off the target), then the exact
 problem again, by IPOPT from there (the SQP tends to stop where it stopped before). Every pose is
@@ -36,7 +40,7 @@ REST = {
 }
 """The makers' home poses of the built-in models (Kinova's "home", Franka's "ready")."""
 REST_WEIGHT = 1e-2
-"""``w`` of the closest problem: weak, so the point dominates (1 rad from rest weighs as 1 cm)."""
+"""``w`` of the closest problem: weak, so the point dominates (1 rad from ``q_ref`` weighs as 1 cm)."""
 EXACT = 1e-9
 """Largest error (m) of an exact solve taken as met; above it the closest problem is solved."""
 AT_LIMIT = 1e-6
@@ -99,7 +103,7 @@ class ToolIK:
     joint_margin : float or array, shape (n_joints,)
         Poses keep this far (rad) inside every joint limit.
     rest : array, shape (n_joints,), optional
-        The rest posture (default :func:`rest_posture`).
+        The rest posture, the reference of a path without a seed (default :func:`rest_posture`).
     """
 
     def __init__(self, robot, joint_margin=0.0, rest=None):
@@ -107,11 +111,11 @@ class ToolIK:
         self.lower = np.asarray(robot.lower, float) + joint_margin
         self.upper = np.asarray(robot.upper, float) - joint_margin
         self.rest = rest_posture(robot) if rest is None else np.asarray(rest, float).reshape(n)
-        q, y, rest_ = ca.SX.sym("q", n), ca.SX.sym("y", 3), ca.SX.sym("rest", n)
+        q, y, ref = ca.SX.sym("q", n), ca.SX.sym("y", 3), ca.SX.sym("ref", n)
         p = robot.tool_point(CASADI, q)
         self._tool = ca.Function("tool", [q], [p])
-        nlp = {"x": q, "p": ca.vertcat(y, rest_)}
-        exact = {"f": 0.5 * ca.sumsqr(q - rest_), "g": p - y}
+        nlp = {"x": q, "p": ca.vertcat(y, ref)}
+        exact = {"f": 0.5 * ca.sumsqr(q - ref), "g": p - y}
         self._exact = ca.nlpsol(
             "ik_exact",
             "sqpmethod",
@@ -131,7 +135,7 @@ class ToolIK:
         self._closest = ca.nlpsol(
             "ik_closest",
             "ipopt",
-            {**nlp, "f": 0.5 * ca.sumsqr(p - y) + 0.5 * REST_WEIGHT**2 * ca.sumsqr(q - rest_)},
+            {**nlp, "f": 0.5 * ca.sumsqr(p - y) + 0.5 * REST_WEIGHT**2 * ca.sumsqr(q - ref)},
             ipopt,
         )
         self._polish = ca.nlpsol("ik_polish", "ipopt", {**nlp, **exact}, ipopt)
@@ -139,30 +143,32 @@ class ToolIK:
     def _error(self, q, target):
         return float(np.linalg.norm(np.asarray(self._tool(q)).ravel() - target))
 
-    def _solve(self, solver, q0, target, **bounds):
-        out = solver(x0=q0, p=np.r_[target, self.rest], lbx=self.lower, ubx=self.upper, **bounds)
+    def _solve(self, solver, q0, target, ref, **bounds):
+        out = solver(x0=q0, p=np.r_[target, ref], lbx=self.lower, ubx=self.upper, **bounds)
         q = np.clip(np.asarray(out["x"]).ravel(), self.lower, self.upper)
         return q, self._error(q, target)
 
-    def pose(self, target, seed):
-        """The pose for one target (3,), the search started at ``seed`` (n_joints,); and its error."""
+    def pose(self, target, seed, ref=None):
+        """The pose for one target (3,) nearest ``ref`` (n_joints,; default the rest posture), the
+        search started at ``seed`` (n_joints,); and its error."""
+        ref = self.rest if ref is None else ref
         q0 = np.clip(seed, self.lower, self.upper)
-        q, error = self._solve(self._exact, q0, target, lbg=0.0, ubg=0.0)
+        q, error = self._solve(self._exact, q0, target, ref, lbg=0.0, ubg=0.0)
         if error <= EXACT and self._exact.stats()["success"]:
             return q, error
-        closest, far = self._solve(self._closest, q0, target)
-        q, error = self._solve(self._polish, closest, target, lbg=0.0, ubg=0.0)
+        closest, far = self._solve(self._closest, q0, target, ref)
+        q, error = self._solve(self._polish, closest, target, ref, lbg=0.0, ubg=0.0)
         return (q, error) if error < far else (closest, far)
 
     def solve(self, targets, seed=None, tolerance=None):
-        """Poses along a path, each search started at the previous pose.
+        """Poses along a path, each nearest ``seed``, each search started at the previous pose.
 
         Parameters
         ----------
         targets : array, shape (n, 3)
             Tool-point path in the base frame (m), in order.
         seed : array, shape (n_joints,), optional
-            Start of the first search (default: the rest posture).
+            The reference posture and the start of the first search (default: the rest posture).
         tolerance : float, optional
             Stop at the first sample whose error exceeds it (the solution then ends there): a
             point out of reach costs two IPOPT solves, and a path given in the wrong unit is out
@@ -174,10 +180,10 @@ class ToolIK:
             Of the first ``n`` samples, or fewer if ``tolerance`` stopped it.
         """
         targets = np.asarray(targets, float).reshape(-1, 3)
-        q = self.rest if seed is None else np.asarray(seed, float).reshape(self.rest.shape)
+        ref = q = self.rest if seed is None else np.asarray(seed, float).reshape(self.rest.shape)
         poses, errors = [], []
         for target in targets:
-            q, error = self.pose(target, q)
+            q, error = self.pose(target, q, ref)
             poses.append(q)
             errors.append(error)
             if tolerance is not None and error > tolerance:

@@ -62,7 +62,8 @@ def _robot(file, spec):
 def _joint_task(file, spec, T, Y, robot):
     """A robot scenario's Cartesian demonstration (``demonstration.space: cartesian``) and goal
     (``goal: {position: [x, y, z]}``) turned into joint vectors by the IK of the tool point
-    (:mod:`cdmp.robots.ik`), inside the joint limits less ``robot.joint_margin``.
+    (:mod:`cdmp.robots.ik`), inside the joint limits less ``robot.joint_margin`` and the safe set's
+    ``margin`` and ``blend``.
 
     The path's first search starts at ``start`` if given, else at the robot's rest posture, and
     the goal's at the demonstration's last pose. Returns the joint demonstration (n, n_joints), the
@@ -102,7 +103,12 @@ def _joint_task(file, spec, T, Y, robot):
     _coordinates(file, "start", spec.start, n)
     margin = 0.0 if spec.robot.joint_margin is None else spec.robot.joint_margin
     # a margin of the wrong size is refused by JointSafeSet, in its words, once the problem is built
-    ik = ToolIK(robot, joint_margin=margin if np.size(margin) in (1, n) else 0.0)
+    margin = np.asarray(margin, float) if np.size(margin) in (1, n) else 0.0
+    # h takes the safe set's margin off its joint-limit terms too, and its smooth minimum at most its
+    # blend: poses inside the limits less the joint margin alone could start or end outside it (a
+    # Gen3 goal the IK put at its limit less the joint margin was refused, at h = -margin)
+    composition = sum(getattr(spec.safe_set, f) or 0.0 for f in ("margin", "blend"))
+    ik = ToolIK(robot, joint_margin=margin + composition)
     solved, seed = [], spec.start
     if cartesian:
         path = ik.solve(Y, seed, tolerance)
