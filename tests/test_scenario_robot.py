@@ -484,6 +484,11 @@ def test_the_ik_keeps_a_cartesian_demonstration_inside_the_limits_less_every_mar
     _, Q = loaded.demonstration
     assert Q[:, 2].max() == pytest.approx(2.9 - 0.05 - 0.005 - 0.01, abs=1e-9)
     assert loaded.ik["at_limit"] and loaded.problem.safe_set.h(Q[-1:], [T[-1]])[0] > 0
+    # a margin that leaves a joint no room empties the safe set, which says so (not the IK)
+    empty = {**scenario, "safe_set": {**scenario["safe_set"], "margin": 10.0}}
+    path, T, P = write_cartesian(tmp_path, empty, toy_arm(), TOY_START, [1.0, -0.3, 2.95])
+    with pytest.raises(ScenarioError, match=r"start \[.*\] is not in the safe set \(h = -"):
+        load_scenario(path)
 
 
 def test_a_cartesian_goal_is_the_pose_the_ik_finds_for_it(tmp_path, toy_models):

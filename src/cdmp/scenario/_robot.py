@@ -107,8 +107,10 @@ def _joint_task(file, spec, T, Y, robot):
     # h takes the safe set's margin off its joint-limit terms too, and its smooth minimum at most its
     # blend: poses inside the limits less the joint margin alone could start or end outside it (a
     # Gen3 goal the IK put at its limit less the joint margin was refused, at h = -margin)
-    composition = sum(getattr(spec.safe_set, f) or 0.0 for f in ("margin", "blend"))
-    ik = ToolIK(robot, joint_margin=margin + composition)
+    inset = margin + sum(getattr(spec.safe_set, f) or 0.0 for f in ("margin", "blend"))
+    room = np.asarray(robot.upper, float) - np.asarray(robot.lower, float) - 2 * inset
+    # margins that leave a joint no room make the safe set empty: its own check then says so
+    ik = ToolIK(robot, joint_margin=inset if not np.any(room <= 0) else margin)
     solved, seed = [], spec.start
     if cartesian:
         path = ik.solve(Y, seed, tolerance)
