@@ -237,15 +237,18 @@ def test_the_pandas_own_urdf_loads_by_path_with_its_fingers_fixed(tmp_path):
     "field, value, message",
     [
         ("flange", "hand", "robot.flange names no link of two.urdf: 'hand' (its links: "),
+        ("flange", "", "robot.flange names no link of two.urdf: '' (its links: "),
+        ("srdf", "bad.srdf", "robot.srdf is not an SRDF file (XML) that can be read: unclosed token"),
         ("srdf", "missing.srdf", "robot.srdf must be the path of an existing .srdf file, got 'missing.srdf'"),
         ("srdf", "two.urdf", "robot.srdf must be the path of an existing .srdf file, got 'two.urdf'"),
     ],
 )
-def test_a_flange_that_is_no_link_or_an_srdf_that_is_no_srdf_file_exits_2_naming_the_field(
+def test_a_flange_that_is_no_link_or_an_srdf_that_is_no_readable_srdf_file_exits_2_naming_the_field(
     tmp_path, capsys, field, value, message
 ):
     pytest.importorskip("mujoco")
     (tmp_path / "two.urdf").write_text(TWO_LINK_URDF)
+    (tmp_path / "bad.srdf").write_text("<robot><disable_collisions link1='a'")
     path = write(
         tmp_path,
         {**TWO_LINK, "robot": {"urdf": "two.urdf", field: value}},

@@ -224,6 +224,10 @@ def geom_vertices(m, g):
 
 
 def srdf_disabled_pairs(path):
-    """Link-name pairs of an SRDF's ``disable_collisions`` entries, as a set of frozensets."""
-    root = ET.parse(path).getroot()
+    """Link-name pairs of an SRDF's ``disable_collisions`` entries, as a set of frozensets; a file
+    that is not XML is refused naming ``srdf``."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise FieldError("srdf", f"is not an SRDF file (XML) that can be read: {err}") from None
     return {frozenset((e.get("link1"), e.get("link2"))) for e in root.iter("disable_collisions")}

@@ -331,7 +331,7 @@ def load_robot(
             raise ImportError(_model.INSTALL_HINT)
         srdf = spec["srdf"]() if srdf is None and spec["srdf"] else srdf
         fixed = tuple(spec["fixed_joints"] if fixed_joints is None else fixed_joints)
-        flange = flange or spec["flange"]
+        flange = spec["flange"] if flange is None else flange
     elif str(model).lower().endswith((".urdf", ".xml")):
         path, name, fixed = Path(model), Path(model).stem, tuple(fixed_joints or ())
     else:
@@ -377,7 +377,7 @@ def load_robot(
         joint_names,
         limits,
         covers,
-        flange or default_flange(chain),
+        default_flange(chain) if flange is None else flange,
         fixed,
         disabled,
         spec["max_velocity"] if spec else None,
