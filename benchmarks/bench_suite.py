@@ -3,16 +3,20 @@
 certificate is then checked by an independent verifier.
 
 Scenes (seeded, so every run sees the same ones): walls to hop, tunnels, several spheres,
-workspaces, moving obstacles, speed and acceleration limits, via points, 2-D strokes and noisy
-demonstrations, with random sizes, positions, durations and lifts. The verifier re-simulates each
-result's ``dmp`` block with SciPy's DOP853 (rtol 1e-10) over ``[0, 5 tau]``, sampled 20000 times
-per ``tau``, and evaluates the scene's geometry with its own exact SDFs (below, written from the
-shapes' definitions, not from cdmp's code): a certificate is false if the motion comes closer to
-an obstacle (or a workspace wall) than the margin, or breaks a limit, or misses a via point.
+workspaces, moving obstacles, speed and acceleration limits, via points, 2-D strokes, noisy
+demonstrations, and capsules, cylinders, cones and turned boxes (polytopes) on the path, half of
+them under a tilted ceiling (a half-space), with random sizes, positions, durations and lifts.
+The verifier re-simulates each result's ``dmp`` block with SciPy's DOP853 (rtol 1e-10) over
+``[0, 5 tau]``, sampled 20000 times per ``tau``, and evaluates the scene's geometry with its own
+exact signed distances (below, written from the shapes' definitions, not from cdmp's code: a
+cylinder's and a cone's from the trapezoid that is their section by a point's half-plane, a
+turned box's in its own frame, where cdmp's SDF of a cone or polytope is only a lower bound
+outside): a certificate is false if the motion comes closer to an obstacle (or a workspace wall)
+than the margin, or breaks a limit, or misses a via point.
 
 Run from the repository (about 2 s per scene on 2 cores: a 108-scene suite took 3-4 min):
 
-    python benchmarks/bench_suite.py [--n 20] [--seed 0]
+    python benchmarks/bench_suite.py [--n 20] [--seed 0] [--kinds K,...]
 """
 
 from __future__ import annotations
@@ -29,7 +33,9 @@ import numpy as np
 import yaml
 from scipy.integrate import solve_ivp
 
-KINDS = ("wall", "tunnel", "spheres", "workspace", "moving", "limits", "via", "stroke 2-D", "noisy")
+KINDS = ("wall", "tunnel", "spheres", "workspace", "moving", "limits", "via", "stroke 2-D", "noisy", "shapes")
+"""Kinds of scenes, in turn (scene ``i`` is of kind ``i`` modulo their number); the suites up to seed
+43 ran without ``shapes`` (``--kinds`` with the others reproduces them)."""
 
 
 # ---------------------------------------------------------------------------------- scenes
@@ -141,6 +147,19 @@ def scene(kind, rng):
             if rng.random() < 0.5
             else [{"type": "box", "center": c, "half_extents": [float(u(0.01, 0.05)), float(u(0.01, 0.05))]}]
         )
+    elif kind == "shapes":  # a capsule, cylinder, cone or turned box on the path; a tilted ceiling
+        spec["safe_set"]["avoid"] = [_solid(str(rng.choice(SOLIDS)), on_path(u(0.3, 0.7), 0.02), rng)]
+        if rng.random() < 0.5:  # z <= z_mid + k (x - length / 2), below the lift, above both ends
+            z_mid, k = u(0.6, 0.9) * lift[2], u(-0.4, 0.4) * lift[2] / length
+            n = np.array([-k, 0.0, 1.0])
+            offset = (z_mid - k * length / 2) / np.linalg.norm(n)
+            spec["safe_set"]["stay_inside"] = [
+                {
+                    "type": "halfspace",
+                    "normal": [float(v) for v in n / np.linalg.norm(n)],
+                    "offset": float(offset),
+                }
+            ]
     elif kind == "noisy":  # a demonstration with sensor noise, a ball on its path
         noise = (rng, u(0.0005, 0.002))
         spec["safe_set"]["avoid"] = [
@@ -150,10 +169,52 @@ def scene(kind, rng):
     return spec, t, y
 
 
-def generate(n, seed):
-    """``n`` scenes, the kinds in turn: list of (name, kind, spec, t, y)."""
+SOLIDS = ("capsule", "cylinder", "cone", "turned box")
+
+
+def _floats(v):
+    """Plain Python numbers, for YAML."""
+    return [float(x) for x in v]
+
+
+def _turned(rng):
+    """A random rotation (3, 3)."""
+    Q, R = np.linalg.qr(rng.normal(size=(3, 3)))
+    return Q * np.sign(np.diag(R))
+
+
+def _solid(kind, centre, rng):
+    """A scenario shape of ``kind`` (one of :data:`SOLIDS`) about ``centre``, at most 11 cm across
+    from it in any direction, turned at random (a turned box is a polytope of six faces)."""
+    u, c = rng.uniform, np.asarray(centre, float)
+    axis = _turned(rng)[:, 0]
+    if kind in ("capsule", "cylinder"):
+        half = axis * u(0.02, 0.07)
+        return {"type": kind, "a": _floats(c - half), "b": _floats(c + half), "radius": float(u(0.01, 0.035))}
+    if kind == "cone":
+        height = u(0.04, 0.12)
+        radii = u(0.0, 0.05, 2)
+        radii[rng.integers(0, 2)] = u(0.01, 0.05)  # not both (nearly) zero
+        return {
+            "type": "cone",
+            "base": _floats(c - axis * height / 2),
+            "axis": _floats(axis),
+            "height": float(height),
+            "base_radius": float(radii[0]),
+            "top_radius": float(radii[1]),
+        }
+    R, half = _turned(rng), u(0.01, 0.05, 3)  # |R^T (x - c)| <= half, face by face
+    return {
+        "type": "polytope",
+        "A": [_floats(row) for row in np.vstack([R.T, -R.T])],
+        "b": _floats(np.r_[R.T @ c + half, -(R.T @ c) + half]),
+    }
+
+
+def generate(n, seed, kinds=KINDS):
+    """``n`` scenes, the ``kinds`` in turn: list of (name, kind, spec, t, y)."""
     rng = np.random.default_rng(seed)
-    return [(f"{i:03d}", KINDS[i % len(KINDS)], *scene(KINDS[i % len(KINDS)], rng)) for i in range(n)]
+    return [(f"{i:03d}", kinds[i % len(kinds)], *scene(kinds[i % len(kinds)], rng)) for i in range(n)]
 
 
 # ---------------------------------------------------------------------------------- solving
@@ -176,12 +237,59 @@ def solve_in_new_process(path, method_args):
 # ---------------------------------------------------------------------------------- the verifier
 def true_distance(shape, x, t):
     """Exact signed distance (outside > 0) of the scene's shape at points x (n, d), times t (n,)."""
+    kind = shape["type"]
+    if kind == "halfspace":
+        n = np.asarray(shape["normal"], float)
+        return (x @ n - shape["offset"]) / np.linalg.norm(n)
+    if kind == "polytope":  # the turned box |R^T (x - c)| <= half that _solid writes
+        A, b = np.asarray(shape["A"], float), np.asarray(shape["b"], float)
+        R = A[:3].T
+        c = R @ (0.5 * (b[:3] - b[3:]))
+        return _box_distance((x - c) @ R, 0.5 * (b[:3] + b[3:]))
+    if kind in ("capsule", "cylinder", "cone"):
+        return _around_axis(shape, x)
     c = np.asarray(shape["center"], float) - np.outer(t, shape.get("velocity", np.zeros(x.shape[1])))
-    if shape["type"] == "sphere":
+    if kind == "sphere":
         return np.linalg.norm(x - c, axis=1) - shape["radius"]
     r = shape.get("rounding", 0.0)  # rounded inside the box: the outer size stays half_extents
-    q = np.abs(x - c) - (np.asarray(shape["half_extents"]) - r)
-    return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0) - r
+    return _box_distance(x - c, np.asarray(shape["half_extents"]) - r) - r
+
+
+def _box_distance(x, half):
+    """Signed distance of points x (n, d), in the box's own frame, to the box ``|x| <= half``."""
+    q = np.abs(x) - half
+    return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+
+def _segment_distance(P, a, b):
+    """Distance of 2-D points P (n, 2) to the segment a -> b."""
+    ab = np.subtract(b, a)
+    lam = np.clip((P - a) @ ab / (ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(P - a - lam[:, None] * ab, axis=1)
+
+
+def _around_axis(shape, x):
+    """Signed distance of points x (n, 3) to a capsule, or to a solid of revolution (a cylinder, a
+    cone) from its section by the half-plane of each point: in the coordinates (along the axis,
+    from it) the solid is a trapezoid on the axis, whose edges off the axis are its boundary."""
+    kind = shape["type"]
+    if kind == "cone":
+        a, axis = np.asarray(shape["base"], float), np.asarray(shape["axis"], float)
+        axis = axis / np.linalg.norm(axis)
+        length, r0, r1 = shape["height"], shape["base_radius"], shape["top_radius"]
+    else:
+        a, b = np.asarray(shape["a"], float), np.asarray(shape["b"], float)
+        length = np.linalg.norm(b - a)
+        axis, r0 = (b - a) / length, shape["radius"]
+        r1 = r0
+    along = (x - a) @ axis
+    P = np.column_stack([along, np.linalg.norm(x - a - np.outer(along, axis), axis=1)])
+    if kind == "capsule":
+        return _segment_distance(P, (0.0, 0.0), (length, 0.0)) - r0
+    edges = [((0.0, 0.0), (0.0, r0)), ((0.0, r0), (length, r1)), ((length, r1), (length, 0.0))]
+    d = np.min([_segment_distance(P, e0, e1) for e0, e1 in edges], axis=0)
+    inside = (P[:, 0] >= 0) & (P[:, 0] <= length) & (P[:, 1] <= r0 + (r1 - r0) * P[:, 0] / length)
+    return np.where(inside, -d, d)
 
 
 def verify(result, spec, tau_samples=20000):
@@ -245,10 +353,17 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=108, help="number of scenes (default 108)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--kinds", default=",".join(KINDS), help="the kinds generated in turn, by name, comma-separated"
+    )
     args = parser.parse_args()
+    kinds = tuple(args.kinds.split(","))
+    unknown = sorted(set(kinds) - set(KINDS))
+    if unknown:
+        parser.error(f"--kinds: unknown {', '.join(unknown)} (known: {', '.join(KINDS)})")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for name, kind, spec, t, y in generate(args.n, args.seed):
+        for name, kind, spec, t, y in generate(args.n, args.seed, kinds):
             csv = Path(tmp) / f"{name}.csv"
             header = "t," + ",".join("xyz"[: y.shape[1]])
             np.savetxt(csv, np.column_stack([t, y]), delimiter=",", header=header, comments="")
