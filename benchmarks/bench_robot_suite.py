@@ -481,8 +481,10 @@ class Generator:
         def box():
             return {"type": "box", "center": [0, 0, 0], "half_extents": [float(x) for x in u(0.02, 0.08, 3)]}
 
-        if kind == "cartesian":  # the tool point's path, from the start pose on
+        if kind == "cartesian":  # the tool point's path, from the start pose to the goal pose
+            # (which the IK's last pose need not be: obstacles keep clear of these two)
             spec["start"] = [float(x) for x in q[0]]
+            spec.setdefault("goal", [float(x) for x in q[-1]])
             spec["demonstration"] = {"space": "cartesian"}
             demo = demo[0], self.bare.tool_points(demo[1], np.zeros(3))
         if kind in ("box", "sphere", "tool", "moving", "cartesian"):
@@ -537,7 +539,8 @@ class Generator:
             tool = [0.0, 0.0, float(u(0.05, 0.2))]
             if Checker(self.arm, [], tool).distances(t[[0, -1]], q[[0, -1]]).min() < SELF_ENDS:
                 return None
-            robot["tool"], robot["tool_safe_set"] = tool, _plain(self.pen(t, q, tool))
+            inset = spec["safe_set"]["margin"] + spec["safe_set"]["blend"]
+            robot["tool"], robot["tool_safe_set"] = tool, _plain(self.pen(t, q, tool, inset))
         if any(s is None for s in shapes):
             return None
         if shapes:
@@ -576,11 +579,14 @@ class Generator:
         extents[axis] = 1.5
         return {"type": "box", "center": list(centre), "half_extents": list(extents)}
 
-    def pen(self, t, q, tool):
+    def pen(self, t, q, tool, inset=0.0):
         """A ``tool_safe_set`` (dict): the tool point kept between two parallel planes of random
-        normal, 1-4 cm beyond its start and goal on either side, which the nominal path leaves
-        (on one of 20 normals tried; else the last one); half of them also keep it off a ball
-        that the nominal path goes through, clear of the start and goal by 3 cm."""
+        normal, 1-4 cm beyond its start and goal on either side, besides the margins and blends
+        of the world's (``inset``) and its own, which the tool's term of ``h`` loses (since seed
+        221: a start or goal 8.8 mm inside its plane was refused with a world margin of 9 mm),
+        which the nominal path leaves (on one of 20 normals tried; else the last one); half of
+        them also keep it off a ball that the nominal path goes through, clear of the start and
+        goal by 3 cm."""
         rng, u = self.rng, self.rng.uniform
         P = Checker(self.arm, [], tool).tool_points(q)
         for _ in range(20):
@@ -598,6 +604,9 @@ class Generator:
             "blend": float(u(0.0, 0.002)),
             "margin": float(u(0.0005, 0.003)),
         }
+        inset += out["blend"] + out["margin"]
+        out["stay_inside"][0]["offset"] += inset
+        out["stay_inside"][1]["offset"] += inset
         if rng.random() < 0.5:
             k = int(u(0.3, 0.7) * len(t))
             centre = P[k] + rng.normal(0.0, 0.005, 3)
