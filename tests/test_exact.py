@@ -693,6 +693,15 @@ THIN_WORKSPACES = {
         ([0.2898, 0, 0], [0.4898, 0.4, 0.0166]),
         16.32,
     ),
+    # --seed 51, 073: a ball in a workspace 7.6 cm thin; every start stalls on the 31 points of the
+    # initial grid (SQP's line searches, IPOPT's iteration limit), and the nominal motion's SQP
+    # certifies on 63 (collocation did not certify it)
+    "denser grid": (
+        (0.976077, 0.986588, 0.050342),
+        ([0.668754, -0.002794, 0.007283], 0.028288),
+        ([0.488038, 0, 0], [0.688038, 0.4, 0.038116]),
+        24.109455,
+    ),
 }
 
 
@@ -702,7 +711,17 @@ def _thin_workspace(scene):
     return Problem(dmp, SafeSet(avoid=[Sphere(*ball)], stay_inside=[Box(*box)], margin=0.005), gamma=gamma)
 
 
-@pytest.mark.parametrize("scene", THIN_WORKSPACES)
+def test_where_no_start_certifies_on_the_initial_grid_the_starts_are_tried_again_on_a_denser_one():
+    result = solve(_thin_workspace("denser grid"))
+    assert result.certified, result.message
+    assert result.solver["start_used"].endswith(", on 63 points")  # only after every start failed
+    assert result.solver["starts"] > 8  # those of the first grid are counted, and their time
+    assert result.timing["total_s"] == pytest.approx(
+        sum(result.timing[k] for k in ("build_s", "solve_s", "certify_s"))
+    )
+
+
+@pytest.mark.parametrize("scene", ["down and sideways", "inside first"])
 def test_a_path_through_a_thin_workspace_past_a_ball_is_certified_from_the_motion_inside_it_first(scene):
     result = solve(_thin_workspace(scene))
     assert result.certified, result.message

@@ -22,6 +22,8 @@ FALLBACK_STARTS = 3
 gets, each right after the first solver failed on it; more only made failing scenes slower."""
 MAX_POINTS = 20000
 """Largest accepted initial grid: a larger one is a typo rather than a request."""
+DENSER = 2
+"""Times the initial grid's points of the retry when no start certified (:meth:`Planner._denser`)."""
 AS_IS = "nominal, as demonstrated"
 """The start that is only the nominal motion's certificate, no NLP (:meth:`Planner._safe_as_demonstrated`)."""
 AS_DEMONSTRATED = SolverStatus(
@@ -55,6 +57,9 @@ class Planner:
     time_limit : float, optional
         Seconds one :meth:`solve` may take (default ``DEFAULT_TIME_LIMIT["exact"]``); the first
         solve's include building the planner.
+    retry_denser : bool
+        When no start certifies a motion in space (not an arm's joint space), try them again on
+        an initial grid :data:`DENSER` times as dense, in the time left (:meth:`_denser`).
 
     Examples
     --------
@@ -73,9 +78,11 @@ class Planner:
         nlp_solvers=("sqpmethod", "ipopt"),
         max_iter_per_start=150,
         time_limit=None,
+        retry_denser=True,
     ):
         t0 = time.perf_counter()
         self.problem = problem
+        self.retry_denser = retry_denser
         self.time_limit = time_budget(time_limit, "exact")
         self.max_starts = max_starts
         unknown = [n for n in nlp_solvers if n not in NLP_SOLVERS]
@@ -166,7 +173,58 @@ class Planner:
                 self._warm = run
             return result
 
-        return first_certified(self._starts(task, previous, converged), attempt, t_start, deadline, limit)
+        result = first_certified(self._starts(task, previous, converged), attempt, t_start, deadline, limit)
+        return result if result.certified else self._denser(task, result, deadline)
+
+    def _denser(self, task, result, deadline):
+        """``result``, which no start certified, or the certified one of the same starts on an
+        initial grid :data:`DENSER` times as dense (a planner of its own, in the time left before
+        ``deadline``), with the time, starts and iterations of both. The SQP's path depends on
+        where the points lie: in a thin workspace around a ball (``bench_suite.py --seed 51``,
+        073) every start stalled on 31 points, and 36-91 points certified in 12-90 ms, most
+        from the nominal motion; denser grids are not better in general (a turned box under a
+        ceiling: 0.8 s on 31 points, 2.1 s on 62), so only a failed solve pays for them, and only
+        one whose best motion is not proved safe (points between which it slips are what a
+        denser grid changes: a wall hop under a speed limit 5 % of its demonstration's, safe but
+        far too fast from every start, took 6.2 s, and 9.8 s with the retry). Not for an arm,
+        whose starts take seconds each, nor for the planners made for starts and retries; nor
+        when the grid is already the largest accepted."""
+        n_points = DENSER * len(self.coarse) + 1
+        left = deadline - time.perf_counter()
+        if (
+            not self.retry_denser
+            or result.certificate.lower_bound >= 0
+            or _in_joint_space(task.problem)
+            or n_points > MAX_POINTS
+            or left <= 0
+        ):
+            return result
+        t0 = time.perf_counter()
+        again = Planner(
+            task.problem,
+            n_points,
+            self.samples_per_tau,
+            self._loop.max_rounds,
+            self.max_starts,
+            self.nlp_solvers,
+            self._loop.max_iter,
+            left,
+            retry_denser=False,
+        ).solve()
+        spent = time.perf_counter() - t0
+        # the retry's result if it certified, or if the time limit stopped it (its message says so)
+        if again.certified or again.solver["status"] == Outcome.TIME_LIMIT.value:
+            out = again
+            out.solver["start_used"] = f"{again.solver['start_used']}, on {n_points} points"
+            for k in ("build_s", "solve_s", "certify_s", "total_s"):
+                out.timing[k] += result.timing[k]
+        else:
+            out = result
+            out.timing["solve_s"] += spent
+            out.timing["total_s"] += spent
+        for k in ("starts", "iterations"):
+            out.solver[k] = result.solver[k] + again.solver[k]
+        return out
 
     def _starts(self, task, previous, converged=()):
         """The starts of a solve, in order, made only when the ones before have failed: where
@@ -234,7 +292,12 @@ class Planner:
         sub = dataclasses.replace(pr, safe_set=inside, tighten=pr.delta)
         Z = (
             Planner(
-                sub, len(self.coarse), self.samples_per_tau, nlp_solvers=self.nlp_solvers[:1], time_limit=left
+                sub,
+                len(self.coarse),
+                self.samples_per_tau,
+                nlp_solvers=self.nlp_solvers[:1],
+                time_limit=left,
+                retry_denser=False,
             )
             .solve()
             .zeta
