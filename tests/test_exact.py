@@ -721,6 +721,30 @@ def test_where_no_start_certifies_on_the_initial_grid_the_starts_are_tried_again
     )
 
 
+def test_a_retry_on_the_denser_grid_that_the_time_limit_stops_says_that_the_limit_was_reached():
+    import time
+
+    # a ball that fills a tunnel: no start can certify, and the best motion goes through it
+    dmp = DMP().fit(*min_jerk_demo([0, 0, 0], [1, 0, 0]))
+    safe = SafeSet(avoid=[Sphere([0.5, 0, 0], 0.05)], stay_inside=[Box([0.5, 0, 0], [0.7, 0.04, 0.04])])
+    planner = Planner(Problem(dmp, safe), time_limit=0.3, retry_denser=False)
+    first = planner.solve()
+    assert not first.certified and first.certificate.lower_bound < 0
+    first.status, first.message, first.solver["status"] = (
+        "solver_failed",
+        "the best attempt",
+        "iteration_limit",
+    )
+    planner.retry_denser = True
+    task = Task(planner.problem, planner.R, planner.coarse)
+    out = planner._denser(task, first, time.perf_counter() + 0.2, 7.0)
+    assert not out.certified and out.solver["status"] == "time_limit"
+    assert out.message.startswith("time limit of 7 s reached after") and out.message.endswith(
+        "the best attempt"
+    )
+    assert out.solver["starts"] > 1
+
+
 @pytest.mark.parametrize("scene", ["down and sideways", "inside first"])
 def test_a_path_through_a_thin_workspace_past_a_ball_is_certified_from_the_motion_inside_it_first(scene):
     result = solve(_thin_workspace(scene))

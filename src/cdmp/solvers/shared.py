@@ -237,17 +237,24 @@ def first_certified(starts, attempt, t_start, deadline=np.inf, limit=None):
     if used is None:
         used = max(results, key=lambda r: (r.solver["success"], r.certificate.lower_bound))
         if out_of_time or any(r.solver["status"] == Outcome.TIME_LIMIT.value for r in results):
-            used.status = "solver_failed"
-            used.message = (
-                f"{time_limit_status(limit).message} after {len(results)} start(s) "
-                f"without a certified motion; the best attempt: {used.message}"
-            )
-            used.solver.update(time_limit_status(limit).record())  # the run ended by its limit
+            ran_out_of_time(used, limit, len(results))
     used.timing["certify_s"] = sum(r.timing["certify_s"] for r in results)
     used.timing["solve_s"] = time.perf_counter() - t_start - used.timing["certify_s"]
     used.timing["total_s"] = used.timing["build_s"] + used.timing["solve_s"] + used.timing["certify_s"]
     used.solver.update(iterations=sum(r.solver["iterations"] for r in results), starts=len(results))
     return used
+
+
+def ran_out_of_time(result, limit, starts):
+    """Mark ``result``, the best of ``starts`` attempts none of which certified, as ended by the
+    time limit of ``limit`` seconds: ``solver_failed``, a message that says so, and the solver's
+    status the time limit's."""
+    result.status = "solver_failed"
+    result.message = (
+        f"{time_limit_status(limit).message} after {starts} start(s) "
+        f"without a certified motion; the best attempt: {result.message}"
+    )
+    result.solver.update(time_limit_status(limit).record())  # the run ended by its limit
 
 
 SETTLED = frozenset(o.value for o in (Outcome.SUCCESS, Outcome.RELAXED, Outcome.ITERATION_LIMIT))

@@ -13,7 +13,7 @@ from ...errors import FieldError
 from ...safe_set import SafeSet
 from .. import time_budget
 from .._status import Outcome, SolverStatus, time_limit_status
-from ..shared import Start, conclude, first_certified, initial_guesses, one_blas_thread
+from ..shared import Start, conclude, first_certified, initial_guesses, one_blas_thread, ran_out_of_time
 from ._exchange import ExchangeLoop, Run, Task, _spread, responses
 from ._nlp import NLP_SOLVERS, NLPs, capacity
 
@@ -174,12 +174,13 @@ class Planner:
             return result
 
         result = first_certified(self._starts(task, previous, converged), attempt, t_start, deadline, limit)
-        return result if result.certified else self._denser(task, result, deadline)
+        return result if result.certified else self._denser(task, result, deadline, limit)
 
-    def _denser(self, task, result, deadline):
+    def _denser(self, task, result, deadline, limit):
         """``result``, which no start certified, or the certified one of the same starts on an
         initial grid :data:`DENSER` times as dense (a planner of its own, in the time left before
-        ``deadline``), with the time, starts and iterations of both. The SQP's path depends on
+        ``deadline``), with the time, starts and iterations of both; if the time limit (``limit``
+        seconds) stops the retry, ``result`` says so. The SQP's path depends on
         where the points lie: in a thin workspace around a ball (``bench_suite.py --seed 51``,
         073) every start stalled on 31 points, and 36-91 points certified in 12-90 ms, most
         from the nominal motion; denser grids are not better in general (a turned box under a
@@ -212,8 +213,7 @@ class Planner:
             retry_denser=False,
         ).solve()
         spent = time.perf_counter() - t0
-        # the retry's result if it certified, or if the time limit stopped it (its message says so)
-        if again.certified or again.solver["status"] == Outcome.TIME_LIMIT.value:
+        if again.certified:
             out = again
             out.solver["start_used"] = f"{again.solver['start_used']}, on {n_points} points"
             for k in ("build_s", "solve_s", "certify_s", "total_s"):
@@ -224,6 +224,8 @@ class Planner:
             out.timing["total_s"] += spent
         for k in ("starts", "iterations"):
             out.solver[k] = result.solver[k] + again.solver[k]
+        if not out.certified and again.solver["status"] == Outcome.TIME_LIMIT.value:
+            ran_out_of_time(out, limit, out.solver["starts"])
         return out
 
     def _starts(self, task, previous, converged=()):
