@@ -4,9 +4,9 @@ certificate is then checked by an independent verifier.
 
 Scenes (seeded, so every run sees the same ones): walls to hop, tunnels, several spheres,
 workspaces, moving obstacles, speed and acceleration limits, via points, 2-D strokes, noisy
-demonstrations, and capsules, cylinders, cones and turned boxes (polytopes) on the path, half of
-them under a tilted ceiling (a half-space), with random sizes, positions, durations and lifts.
-The verifier re-simulates each result's ``dmp`` block with SciPy's DOP853 (rtol 1e-10) over
+demonstrations, capsules, cylinders, cones and turned boxes (polytopes) on the path, half of them
+under a tilted ceiling (a half-space), and boxes, capsules and cylinders crossing it, with random
+sizes, positions, durations and lifts. The verifier re-simulates each result's ``dmp`` block with SciPy's DOP853 (rtol 1e-10) over
 ``[0, 5 tau]``, sampled 20000 times per ``tau``, and evaluates the scene's geometry with its own
 exact signed distances (below, written from the shapes' definitions, not from cdmp's code: a
 cylinder's and a cone's from the trapezoid that is their section by a point's half-plane, a
@@ -33,9 +33,21 @@ import numpy as np
 import yaml
 from scipy.integrate import solve_ivp
 
-KINDS = ("wall", "tunnel", "spheres", "workspace", "moving", "limits", "via", "stroke 2-D", "noisy", "shapes")
+KINDS = (
+    "wall",
+    "tunnel",
+    "spheres",
+    "workspace",
+    "moving",
+    "limits",
+    "via",
+    "stroke 2-D",
+    "noisy",
+    "shapes",
+    "moving solid",
+)
 """Kinds of scenes, in turn (scene ``i`` is of kind ``i`` modulo their number); the suites up to seed
-43 ran without ``shapes`` (``--kinds`` with the others reproduces them)."""
+43 ran the first nine, those of seeds 51 and 59 the first ten (``--kinds`` reproduces them)."""
 
 
 # ---------------------------------------------------------------------------------- scenes
@@ -160,6 +172,18 @@ def scene(kind, rng):
                     "offset": float(offset),
                 }
             ]
+    elif kind == "moving solid":  # a box, capsule or cylinder crossing the path sideways
+        speed = u(0.1, 0.6) / duration
+        t_cross = u(0.3, 0.7) * duration
+        c = on_path(u(0.3, 0.7))
+        c[1] = float(speed * t_cross)
+        solid = str(rng.choice(["box", "capsule", "cylinder"]))
+        shape = (
+            {"type": "box", "center": c, "half_extents": _floats(u(0.01, 0.05, 3))}
+            if solid == "box"
+            else _solid(solid, c, rng)
+        )
+        spec["safe_set"]["avoid"] = [dict(shape, velocity=[0.0, float(-speed), 0.0])]
     elif kind == "noisy":  # a demonstration with sensor noise, a ball on its path
         noise = (rng, u(0.0005, 0.002))
         spec["safe_set"]["avoid"] = [
@@ -238,6 +262,7 @@ def solve_in_new_process(path, method_args):
 def true_distance(shape, x, t):
     """Exact signed distance (outside > 0) of the scene's shape at points x (n, d), times t (n,)."""
     kind = shape["type"]
+    x = x - np.outer(t, shape.get("velocity", np.zeros(x.shape[1])))  # to where the shape started
     if kind == "halfspace":
         n = np.asarray(shape["normal"], float)
         return (x @ n - shape["offset"]) / np.linalg.norm(n)
@@ -248,7 +273,7 @@ def true_distance(shape, x, t):
         return _box_distance((x - c) @ R, 0.5 * (b[:3] + b[3:]))
     if kind in ("capsule", "cylinder", "cone"):
         return _around_axis(shape, x)
-    c = np.asarray(shape["center"], float) - np.outer(t, shape.get("velocity", np.zeros(x.shape[1])))
+    c = np.asarray(shape["center"], float)
     if kind == "sphere":
         return np.linalg.norm(x - c, axis=1) - shape["radius"]
     r = shape.get("rounding", 0.0)  # rounded inside the box: the outer size stays half_extents
