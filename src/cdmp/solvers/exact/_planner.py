@@ -180,10 +180,10 @@ class Planner:
         """``result``, which no start certified, or the certified one of the same starts on an
         initial grid :data:`DENSER` times as dense (a planner of its own, in the time left before
         ``deadline``), with the time, starts and iterations of both; if the time limit (``limit``
-        seconds) stops the retry, ``result`` says so. The SQP's path depends on
-        where the points lie: in a thin workspace around a ball (``bench_suite.py --seed 51``,
-        073) every start stalled on 31 points, and 36-91 points certified in 12-90 ms, most
-        from the nominal motion; denser grids are not better in general (a turned box under a
+        seconds) stops the retry, ``result`` says so. The SQP's path depends on where the points
+        lie: with a ball in a thin workspace (``bench_suite.py --seed 51``, 073) every start
+        stalled on 31 points, and 36-91 points certified in 12-90 ms, most from the nominal
+        motion; denser grids are not better in general (a turned box under a
         ceiling: 0.8 s on 31 points, 2.1 s on 62), so only a failed solve pays for them, and only
         one whose best motion is not proved safe (points between which it slips are what a
         denser grid changes: a wall hop under a speed limit 5 % of its demonstration's, safe but
