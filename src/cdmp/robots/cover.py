@@ -100,23 +100,28 @@ def _extreme_points(points):
         return points
 
 
-def _fit(hull, triangles, k, rng, n_candidates=1500, rounds=6):
-    """``k`` balls covering ``triangles``: alternate choosing each group's best centre (smallest
-    excess bound among interior candidates) and moving each triangle to the ball where it needs
-    the least excess."""
+def _fit(hull, points, corner, k, rng, n_candidates=1500, rounds=6):
+    """``k`` balls covering the triangles ``points[corner]`` (the subdivided surface's distinct
+    vertices, shape (P, 3), and each triangle's three indices into them, shape (T, 3)): alternate
+    choosing each group's best centre (smallest excess bound among interior candidates) and moving
+    each triangle to the ball where it needs the least excess."""
     from scipy.cluster.vq import kmeans2
 
     cand = _interior_points(hull, n_candidates, rng)
-    cand_depth = depth(hull, cand)
-    _, label = kmeans2(triangles.mean(axis=1), k, seed=rng, minit="++")
+    cand_depth, cand_square = depth(hull, cand), np.einsum("ci,ci->c", cand, cand)
+    _, label = kmeans2(points[corner].mean(axis=1), k, seed=rng, minit="++")
     for _ in range(rounds):
         centers = []
         for g in np.unique(label):
-            pts = _extreme_points(triangles[label == g].reshape(-1, 3))
-            reach = np.linalg.norm(cand[:, None, :] - pts[None], axis=-1).max(axis=1)
+            pts = _extreme_points(points[np.unique(corner[label == g])])
+            # squared distances by one product; only the choice of centre rests on them (the radii
+            # are measured below, as the criterion measures them)
+            square = cand_square[:, None] - 2 * cand @ pts.T + np.einsum("pi,pi->p", pts, pts)[None, :]
+            reach = np.sqrt(np.maximum(square.max(axis=1), 0))
             centers.append(cand[np.argmin(reach - cand_depth)])
         centers = np.array(centers)
-        reach = triangle_reach(triangles, centers)
+        # triangle_reach's numbers, each vertex's distances taken once
+        reach = np.linalg.norm(points[:, None, :] - centers[None], axis=-1)[corner].max(axis=1)
         label = np.argmin(reach - depth(hull, centers)[None, :], axis=1)
     used = np.unique(label)
     radii = np.array([reach[label == g, g].max() for g in used])
@@ -136,10 +141,11 @@ def cover_hull(vertices, max_edge=0.01, max_spheres=8, target_excess=0.02, seed=
     radii : array, shape (K,)
     """
     hull = hull_mesh(vertices)
-    triangles = surface_triangles(hull, max_edge)
+    # the triangles share their vertices: each is measured once
+    points, corner = np.unique(surface_triangles(hull, max_edge).reshape(-1, 3), axis=0, return_inverse=True)
     best = None
     for k in range(1, max_spheres + 1):
-        centers, radii = _fit(hull, triangles, k, np.random.default_rng(seed))
+        centers, radii = _fit(hull, points, corner.reshape(-1, 3), k, np.random.default_rng(seed))
         worst = float(excess_bound(hull, centers, radii).max())
         if best is None or worst < best[0]:
             best = (worst, centers, radii)

@@ -243,7 +243,7 @@ class Robot:
 def _generated_covers(path, mtime, fixed_joints):
     """Covers of a model file without stored ones, and their :func:`link_excess`: made once per
     process and file version (``mtime`` is part of the key). Generating them takes seconds to
-    minutes (the Panda's: 27 s), so they are kept in the cache on disk (:func:`cdmp._cache.cached`),
+    minutes (the Panda's: 11 s), so they are kept in the cache on disk (:func:`cdmp._cache.cached`),
     by the links' collision geometry; a certificate rests on them, so the ones read from it are
     taken only where :func:`covers_contain` proves them again on this file's meshes (0.4 s for
     the Panda's), else generated again."""
