@@ -19,6 +19,7 @@ from cdmp.robots.model import (
     geom_vertices,
 )
 from cdmp.robots.robot import cover_file
+from cdmp.shapes import NUMPY
 
 MODELS = ["kinova_gen3", "panda"]
 
@@ -125,9 +126,127 @@ def test_tool_capsule_is_covered_by_its_own_spheres():
 )
 def test_no_self_pair_of_spheres_overlaps_at_the_home_pose(name, home):
     """A start at the robot's home pose is not refused for self-collision of the cover."""
-    from cdmp.shapes import NUMPY
-
     robot = load_robot(name)
     c = robot.centers(NUMPY, np.array([home]))[0]
     i, j = robot.self_pairs.T
     assert np.all(np.linalg.norm(c[i] - c[j], axis=1) > robot.radii[i] + robot.radii[j])
+
+
+ROUND_MJCF = """<mujoco model="round">
+  <compiler angle="radian"/>
+  <worldbody>
+    <body name="base"><geom type="cylinder" size="0.05 0.05" pos="0 0 0.05"/>
+      <body name="upper" pos="0 0 0.1"><joint name="shoulder" axis="0 1 0" range="-1.5 1.5"/>
+        <geom type="capsule" size="0.025 0.175" pos="0 0 0.2"/>
+        <geom type="sphere" size="0.035" pos="0 0 0.4"/>
+        <body name="lower" pos="0 0 0.4"><joint name="elbow" axis="0 1 0" range="-2 2"/>
+          <geom type="cylinder" size="0.02 0.13" pos="0 0 0.15"/>
+          <geom type="ellipsoid" size="0.03 0.02 0.02" pos="0 0 0.3" euler="0 0.4 0"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+"""A two-link arm of round geoms (cylinders, a capsule, a sphere, an ellipsoid), as a user's own
+MJCF might be."""
+
+
+def round_surface_points(m, d, g, rng, count=400):
+    """Points on the surface of MuJoCo geom ``g`` as MuJoCo places it (``d.geom_xpos``,
+    ``d.geom_xmat``), from each primitive's own parametrisation."""
+    import mujoco
+
+    G = mujoco.mjtGeom
+    kind, size = m.geom_type[g], m.geom_size[g]
+    u = rng.normal(size=(count, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    if kind == G.mjGEOM_SPHERE:
+        local = size[0] * u
+    elif kind == G.mjGEOM_ELLIPSOID:
+        local = size[:3] * u
+    elif kind == G.mjGEOM_CAPSULE:
+        local = size[0] * u + np.where(u[:, 2:] > 0, 1, -1) * [0, 0, size[1]]
+        local[: count // 2, 2] = rng.uniform(-size[1], size[1], count // 2)  # the side
+        ring = u[: count // 2, :2] / np.linalg.norm(u[: count // 2, :2], axis=1, keepdims=True)
+        local[: count // 2, :2] = size[0] * ring
+    else:  # a cylinder: its side, and its caps out to the rim
+        angle = rng.uniform(0, 2 * np.pi, count)
+        radius = np.where(np.arange(count) % 2 == 0, size[0], size[0] * np.sqrt(rng.uniform(size=count)))
+        height = np.where(np.arange(count) % 2 == 0, rng.uniform(-size[1], size[1], count), size[1])
+        height = np.where(np.arange(count) % 4 == 3, -size[1], height)
+        local = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), height])
+    return d.geom_xpos[g] + local @ d.geom_xmat[g].reshape(3, 3).T
+
+
+def test_a_cover_of_round_geoms_contains_each_of_them_in_every_pose(tmp_path):
+    import mujoco
+
+    path = tmp_path / "round.xml"
+    path.write_text(ROUND_MJCF)
+    robot = load_robot(str(path))
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(1)
+    for q in rng.uniform(robot.lower, robot.upper, size=(5, 2)):
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        balls = robot.centers(NUMPY, q[None])[0]
+        for g in range(m.ngeom):
+            points = round_surface_points(m, d, g, rng)
+            gap = (np.linalg.norm(points[:, None] - balls[None], axis=-1) - robot.radii[None]).min(axis=1)
+            assert gap.max() <= 0, f"geom {g} ({mujoco.mjtGeom(m.geom_type[g]).name}) sticks out"
+
+
+def test_the_polytope_standing_for_a_ball_contains_it():
+    """A convex polytope holds the unit ball iff its support function is at least 1 in every
+    direction; a polytope on points of the sphere itself (unscaled) would not."""
+    from cdmp.robots.model import ball_polytope
+
+    u = np.random.default_rng(2).normal(size=(200_000, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    assert (u @ ball_polytope().T).max(axis=1).min() >= 1
+    assert np.linalg.norm(ball_polytope(), axis=1).max() <= 1.03  # and reaches little beyond it
+
+
+def test_a_geom_that_cannot_be_covered_is_refused_naming_it(tmp_path):
+    path = tmp_path / "field.xml"
+    path.write_text(
+        '<mujoco><asset><hfield name="bumps" nrow="3" ncol="3" size="0.1 0.1 0.02 0.01"/></asset>'
+        '<worldbody><body name="b"><joint name="j" axis="0 0 1" range="-1 1"/>'
+        '<geom name="bumps" type="hfield" hfield="bumps"/></body></worldbody></mujoco>'
+    )
+    with pytest.raises(ValueError, match="geom 'bumps' of body 'b': a hfield cannot be covered") as error:
+        load_robot(str(path))
+    assert "\n" not in str(error.value)
+
+
+def test_an_arm_of_round_geoms_is_planned_clear_of_an_obstacle_on_its_real_geoms(tmp_path):
+    """``cdmp solve`` on the round arm: its nominal swing takes its cover into a ball above it, the
+    plan is certified, and MuJoCo's distances between its own geoms and the ball stay positive."""
+    import yaml
+    from conftest import min_jerk_demo
+
+    from cdmp.cli import main
+    from cdmp.robots.mujoco_check import check_motion
+    from cdmp.scenario import load_scenario
+
+    (tmp_path / "round.xml").write_text(ROUND_MJCF)
+    T, Q = min_jerk_demo(np.array([-0.5, 0.3]), np.array([0.5, 0.3]), duration=1.0)
+    np.savetxt(tmp_path / "joints.csv", np.column_stack([T, Q]), delimiter=",", header="t,q1,q2", comments="")
+    ball = {"type": "sphere", "center": [0.0, 0.0, 0.85], "radius": 0.05}
+    scenario = {
+        "robot": {"mjcf": "round.xml"},
+        "demonstration": {"file": "joints.csv"},
+        "safe_set": {"avoid": [ball]},
+    }
+    (tmp_path / "scene.yaml").write_text(yaml.safe_dump(scenario))
+    loaded = load_scenario(tmp_path / "scene.yaml")
+    t0, q0 = loaded.problem.dmp.rollout(loaded.problem.t_end, 1000)[:2]
+    assert loaded.problem.safe_set.h(q0, t0).min() < 0
+    assert main(["solve", str(tmp_path / "scene.yaml"), "--out", str(tmp_path / "r.json")]) == 0
+    out = json.loads((tmp_path / "r.json").read_text())
+    assert out["certified"]
+    t, q = np.array(out["trajectory"]["t"]), np.array(out["trajectory"]["y"])
+    report = check_motion(loaded.robot, t, q, loaded.problem.safe_set.world.avoid)
+    assert report["min_distance"] > 0 and report["joint_limit_violation"] == 0

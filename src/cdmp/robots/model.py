@@ -16,6 +16,7 @@ Built-in models (files shipped inside wheels, never downloaded):
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import importlib.util
 import re
@@ -202,23 +203,66 @@ def collision_geoms(m):
     ]
 
 
+BALL_POINTS = 192
+"""Points of the polytope that stands for a round geom (:func:`ball_polytope`)."""
+
+PRISM_SIDES = 32
+"""Sides of the prism that stands for a cylinder (:func:`geom_vertices`)."""
+
+
+@functools.lru_cache(maxsize=1)
+def ball_polytope():
+    """Vertices, shape (BALL_POINTS, 3), of a polytope that contains the unit ball.
+
+    Points spread evenly on the unit sphere (a Fibonacci lattice) span a polytope whose faces are
+    at distance ``rho < 1`` from the centre (its inradius, read off the hull's face planes); scaled
+    by ``1 / rho`` it contains the ball, and reaches at most ``1 / rho - 1`` (2 %) beyond it.
+    """
+    from scipy.spatial import ConvexHull
+
+    k = np.arange(BALL_POINTS) + 0.5
+    z = 1 - 2 * k / BALL_POINTS
+    phi = np.pi * (3 - np.sqrt(5)) * k
+    points = np.column_stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z])
+    inradius = -ConvexHull(points).equations[:, 3].max()  # unit outward normals: n.x + b <= 0 inside
+    return points / inradius
+
+
 def geom_vertices(m, g):
-    """Vertices, shape (k, 3), whose convex hull is geom ``g`` (what MuJoCo collides), in the
-    frame of its body."""
+    """Vertices, shape (k, 3), whose convex hull contains geom ``g``, in the frame of its body.
+
+    A mesh's are the ones MuJoCo collides (it collides the mesh's convex hull) and a box's its
+    corners, so their hull is the geom itself. A sphere, ellipsoid or capsule stands as a polytope
+    that contains it (:func:`ball_polytope`, scaled, at each end of a capsule's segment), a
+    cylinder as the prism on a regular polygon drawn around its circle: a cover of that hull
+    contains the geom, with at most a few per cent of its radius more to spare.
+    """
     import mujoco
 
-    kind = m.geom_type[g]
-    if kind == mujoco.mjtGeom.mjGEOM_MESH:
+    G = mujoco.mjtGeom
+    kind, size = m.geom_type[g], np.array(m.geom_size[g], float)
+    if kind == G.mjGEOM_MESH:
         mid = m.geom_dataid[g]
         adr, num = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
         local = np.array(m.mesh_vert[adr : adr + num], float)
-    elif kind == mujoco.mjtGeom.mjGEOM_BOX:
-        s = np.array(m.geom_size[g], float)
-        local = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * s
+    elif kind == G.mjGEOM_BOX:
+        local = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * size
+    elif kind == G.mjGEOM_SPHERE:
+        local = ball_polytope() * size[0]
+    elif kind == G.mjGEOM_ELLIPSOID:
+        local = ball_polytope() * size  # the image of a polytope that holds the ball holds the ellipsoid
+    elif kind == G.mjGEOM_CAPSULE:
+        ball = ball_polytope() * size[0]
+        local = np.vstack([ball - [0, 0, size[1]], ball + [0, 0, size[1]]])
+    elif kind == G.mjGEOM_CYLINDER:
+        angle = 2 * np.pi * np.arange(PRISM_SIDES) / PRISM_SIDES
+        ring = size[0] / np.cos(np.pi / PRISM_SIDES) * np.column_stack([np.cos(angle), np.sin(angle)])
+        local = np.vstack([np.column_stack([ring, np.full(PRISM_SIDES, z)]) for z in (-size[1], size[1])])
     else:
         raise ValueError(
-            f"geom {m.geom(g).name or g!r} of body {m.body(m.geom_bodyid[g]).name!r}: "
-            f"only mesh and box collision geometry can be covered"
+            f"geom {m.geom(g).name or g!r} of body {m.body(m.geom_bodyid[g]).name!r}: a "
+            f"{mujoco.mjtGeom(kind).name[7:].lower()} cannot be covered (only meshes, boxes, spheres, "
+            f"ellipsoids, capsules and cylinders)"
         )
     return local @ _quat_to_matrix(m.geom_quat[g]).T + m.geom_pos[g]
 
