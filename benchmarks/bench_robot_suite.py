@@ -2,7 +2,8 @@
 solved by ``cdmp solve`` in a new process, and every certified joint trajectory is replayed by an
 independent MuJoCo checker on the models' real meshes.
 
-Scenes (seeded) for the Kinova Gen3 and the Franka Panda: a joint demonstration (a
+Scenes (seeded) for the Kinova Gen3, the Franka Panda and ``round7``, an arm of round primitives
+loaded by path (``models/round7.xml``): a joint demonstration (a
 minimum-jerk-timed curve through two or three random poses inside the joint limits, clear of the
 arm itself on its meshes) and obstacles placed with MuJoCo so that the nominal motion's arm passes
 a few centimetres from them or through them: boxes, spheres, capsules, walls and tables (large
@@ -15,7 +16,7 @@ goal pose).
 
 The checker imports nothing from cdmp: it loads the model files themselves (robosuite's
 ``kinova3/robot.xml``; example-robot-data's Panda URDF with its fingers fixed closed and its SRDF's
-disabled pairs), adds the scenario's obstacles (read from the YAML) as MuJoCo geoms on mocap
+disabled pairs; round7's MJCF as it is), adds the scenario's obstacles (read from the YAML) as MuJoCo geoms on mocap
 bodies, and a workspace box as six boxes beyond its faces, replays the exported 1 kHz ``q`` and
 takes ``mj_geomDistance`` of every robot geom / obstacle pair and every allowed self pair, the
 joint-limit violations against the model's limits and against the scenario's tightened ones, and
@@ -25,6 +26,7 @@ violation (> 1e-9 rad) or a tool point closer than its safe set's margin. Findin
 ``/work/audit_findings/FINDINGS.md`` with their scene files kept there.
 
     python benchmarks/bench_robot_suite.py [--n 20] [--seed 0] [--out DIR] [--collocation] [--kinds K,...]
+        [--arms A,...]
 
 (``--n`` scenes per robot; about 8 s per scene with the exact method on the shared 2-core
 machine; ``--collocation`` adds 2-3 minutes per scene, where joint-space collocation builds its NLP
@@ -95,6 +97,16 @@ def _gen3_spec():
     return mujoco.MjSpec.from_file(f"{folder}/models/assets/robots/kinova3/robot.xml"), set()
 
 
+ROUND7 = Path(__file__).resolve().parent / "models" / "round7.xml"
+"""A 7-joint arm of our own whose links are round MuJoCo primitives (cylinders, capsules, spheres,
+an ellipsoid), loaded by path (``robot: {mjcf: ...}``): cdmp generates its cover, flange and
+speed bounds from the file, as for any user's model."""
+
+
+def _round7_spec():
+    return mujoco.MjSpec.from_file(str(ROUND7)), set()
+
+
 ARMS = {
     "kinova_gen3": {
         "spec": _gen3_spec,
@@ -108,7 +120,15 @@ ARMS = {
         "flange": "panda_hand_tcp",
         "home": [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
     },
+    "round7": {
+        "spec": _round7_spec,
+        "joints": [f"j{i}" for i in range(1, 8)],
+        "flange": "flange",
+        "home": [0.0, 0.6, 0.0, 1.2, 0.0, 0.8, 0.0],
+        "robot": {"mjcf": str(ROUND7)},
+    },
 }
+"""The audited arms; a scenario names one by ``robot`` (default ``{model: <its key>}``)."""
 
 
 class Checker:
@@ -118,7 +138,7 @@ class Checker:
     Parameters
     ----------
     arm : str
-        ``kinova_gen3`` or ``panda``.
+        A key of :data:`ARMS`.
     obstacles : list of dict
         Scenario shapes (``type``: box | sphere | capsule | cylinder, optional ``velocity``).
     tool : sequence of 3 floats or None
@@ -451,7 +471,7 @@ class Generator:
         if placing failed. Obstacles are placed on the nominal motion, which differs from the
         demonstration where the scenario gives a new goal or ``tau``."""
         rng, u = self.rng, self.rng.uniform
-        robot = {"model": self.arm, "joint_margin": 0.05}
+        robot = {**ARMS[self.arm].get("robot", {"model": self.arm}), "joint_margin": 0.05}
         spec = {
             "robot": robot,
             "safe_set": {"blend": float(u(0.0, 0.01)), "margin": float(u(0.002, 0.01))},
@@ -800,7 +820,7 @@ def report(rows):
         print(f"\n### cdmp solve --method {method}\n")
         print("| robot | scenes | certified | not certified (exit 1) | refused (exit 2) | crashed (exit 3) |")
         print("|---|---|---|---|---|---|")
-        for arm in ARMS:
+        for arm in sorted({r["arm"] for r in sel}, key=list(ARMS).index):
             mine = [r for r in sel if r["arm"] == arm]
             count = [sum(r["code"] == c for r in mine) for c in (1, 2, 3)]
             certified = sum(r.get("certified", False) for r in mine)
@@ -858,17 +878,21 @@ def main():
     parser.add_argument(
         "--kinds", default=",".join(KINDS), help="the kinds generated in turn, by name, comma-separated"
     )
+    parser.add_argument("--arms", default=",".join(ARMS), help="the arms audited, comma-separated")
     args = parser.parse_args()
-    kinds = args.kinds.split(",")
-    unknown = sorted(set(kinds) - set(KINDS))
-    if unknown:
-        parser.error(f"--kinds: unknown {', '.join(unknown)} (known: {', '.join(KINDS)})")
+    kinds, arms = args.kinds.split(","), args.arms.split(",")
+    for name, asked, known in (("kinds", kinds, KINDS), ("arms", arms, ARMS)):
+        unknown = sorted(set(asked) - set(known))
+        if unknown:
+            parser.error(f"--{name}: unknown {', '.join(unknown)} (known: {', '.join(known)})")
     findings[0] = args.findings
     methods = [["--method", "exact"]] + (
         [["--method", "collocation", "--points", "50"]] if args.collocation else []
     )
     rows = []
-    for a, arm in enumerate(ARMS):
+    for a, arm in enumerate(ARMS):  # each arm's random stream by its place in ARMS, whichever are run
+        if arm not in arms:
+            continue
         folder = args.out / f"{arm}-seed{args.seed}"
         folder.mkdir(parents=True, exist_ok=True)
         generator = Generator(arm, np.random.default_rng([args.seed, a]))
