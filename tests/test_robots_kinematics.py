@@ -29,9 +29,9 @@ def robot(request):
     return load_robot(request.param, tool=[0.0, 0.0, 0.1])
 
 
-@pytest.mark.parametrize("name", MODELS)
-def test_link_frames_equal_mujoco_kinematics_on_random_poses(name):
-    m, _ = compile_model(BUILTIN[name]["file"](), BUILTIN[name]["fixed_joints"])
+def assert_frames_equal_mujoco(m):
+    """cdmp's link frames of compiled model ``m`` equal ``mj_kinematics``'s to 1e-9 on 20 random
+    poses inside its limits."""
     chain, _, limits = chain_from_model(m)
     Q = random_q(limits[:, 0], limits[:, 1], 20)
     frames = chain.frames(NUMPY, Q)
@@ -44,6 +44,40 @@ def test_link_frames_equal_mujoco_kinematics_on_random_poses(name):
             rot = np.array([[np.broadcast_to(v, (len(Q),))[n] for v in row] for row in R])
             assert np.max(np.abs(pos - d.xpos[k + 1])) < 1e-9
             assert np.max(np.abs(rot - d.xmat[k + 1].reshape(3, 3))) < 1e-9
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_link_frames_equal_mujoco_kinematics_on_random_poses(name):
+    assert_frames_equal_mujoco(compile_model(BUILTIN[name]["file"](), BUILTIN[name]["fixed_joints"])[0])
+
+
+REF_MJCF = """<mujoco model="ref">
+  <worldbody>
+    <body name="base" euler="0 0 20"><geom type="box" size="0.05 0.05 0.05"/>
+      <body name="upper" pos="0 0.02 0.1" quat="0.9 0.1 0.3 0">
+        <joint name="shoulder" axis="0.2 1 0" pos="0 0 0.03" range="-80 80" ref="40"/>
+        <geom type="box" size="0.025 0.025 0.2" pos="0 0 0.2"/>
+        <body name="lower" pos="0 0 0.4"><joint name="elbow" axis="1 0 0" range="-100 100" ref="-25"/>
+          <geom type="box" size="0.02 0.02 0.15" pos="0 0 0.15"/>
+          <body name="hand" pos="0.01 0 0.3"><joint name="wrist" axis="0 0 1"/>
+            <geom type="box" size="0.02 0.03 0.01"/>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+"""Hinges with a reference angle (``ref``, in degrees as MJCF's default): MuJoCo turns a body by
+``qpos - ref`` from the pose the file gives it."""
+
+
+def test_link_frames_of_hinges_with_a_reference_angle_equal_mujoco_kinematics(tmp_path):
+    path = tmp_path / "ref.xml"
+    path.write_text(REF_MJCF)
+    m, _ = compile_model(path, ())
+    assert m.qpos0[:2] == pytest.approx(np.radians([40, -25]))
+    assert_frames_equal_mujoco(m)
 
 
 def test_numpy_and_casadi_fk_agree_and_casadi_jacobian_matches_finite_differences(robot):

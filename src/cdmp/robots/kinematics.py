@@ -30,10 +30,11 @@ def skew(a):
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-def local_coefficients(R, p, axis=None, point=None):
+def local_coefficients(R, p, axis=None, point=None, zero=0.0):
     """Coefficients of ``L(q) = M0 + M1 cos q + M2 sin q`` for a link whose frame sits at ``(R, p)``
-    in its parent's frame and turns by ``q`` about ``axis`` through ``point`` (both in its own
-    frame); ``axis=None`` for a fixed link.
+    in its parent's frame when ``q = zero`` and turns by ``q - zero`` about ``axis`` through
+    ``point`` (both in its own frame); ``axis=None`` for a fixed link. ``zero`` is the joint's
+    reference angle (MuJoCo's ``qpos0`` of a hinge, its MJCF ``ref``; 0 from a URDF).
 
     Returns
     -------
@@ -52,6 +53,9 @@ def local_coefficients(R, p, axis=None, point=None):
         M[i, :, :3] = R @ P
         M[i, :, 3] = -R @ P @ c
     M[0, :, 3] += R @ c + p
+    # cos(q - z) = cos q cos z + sin q sin z and sin(q - z) = sin q cos z - cos q sin z
+    cz, sz = np.cos(zero), np.sin(zero)
+    M[1], M[2] = cz * M[1] - sz * M[2], sz * M[1] + cz * M[2]
     return M
 
 

@@ -176,7 +176,9 @@ def chain_from_model(m):
             joint_names.append(m.joint(j).name)
             limited = bool(m.jnt_limited[j])
             limits.append(m.jnt_range[j] if limited else [-np.inf, np.inf])
-            local.append(local_coefficients(R, p, axes[-1], points[-1]))
+            # MuJoCo turns a hinge's body by qpos - qpos0 (its ref) from the pose the file gives
+            zero = float(m.qpos0[m.jnt_qposadr[j]])
+            local.append(local_coefficients(R, p, axes[-1], points[-1], zero))
         else:
             joint.append(-1)
             local.append(local_coefficients(R, p))
