@@ -155,3 +155,27 @@ def test_a_tool_is_mounted_where_the_arm_stops_branching_unless_a_flange_is_name
         FieldError, match=r"flange names no link of panda.urdf: 'panda_hnd' \(its links: panda_link0,"
     ):
         load_robot(panda, fixed_joints=fingers, flange="panda_hnd")
+
+
+def test_a_model_whose_world_body_holds_collision_geoms_is_refused_naming_one(tmp_path):
+    """A floor or table in the file's world body is no part of the arm: cdmp would neither avoid
+    it nor check it, so it must be declared in the scenario instead; a visual one is fine."""
+    arm = (
+        '<body name="b" pos="0 0 0.1"><joint name="j" axis="0 1 0" range="-1 1"/>'
+        '<geom type="box" size="0.02 0.02 0.1" pos="0 0 0.1"/></body>'
+    )
+    path = tmp_path / "scene.xml"
+    path.write_text(
+        f'<mujoco><worldbody><geom name="floor" type="plane" size="1 1 0.1"/>'
+        f'<geom name="table" type="box" size="0.3 0.3 0.01" pos="0.5 0 0"/>{arm}</worldbody></mujoco>'
+    )
+    with pytest.raises(
+        ValueError, match=r"scene.xml: geom 'floor' \(and 1 more\) of the world body"
+    ) as error:
+        load_robot(str(path))
+    assert "\n" not in str(error.value) and "declare it in safe_set" in str(error.value)
+    path.write_text(
+        f'<mujoco><worldbody><geom name="floor" type="plane" size="1 1 0.1" contype="0" conaffinity="0"/>'
+        f"{arm}</worldbody></mujoco>"
+    )
+    assert load_robot(str(path)).joint_names == ["j"]

@@ -230,6 +230,23 @@ def ball_polytope():
     return points / inradius
 
 
+def refuse_world_geoms(m, path):
+    """Refuse a model whose world body itself holds collision geoms (a floor, a table): they are
+    no part of the arm, so neither its cover nor the MuJoCo check sees them, and a motion
+    certified against the scenario's obstacles could run through them."""
+    world = [
+        g for g in range(m.ngeom) if m.geom_bodyid[g] == 0 and (m.geom_contype[g] or m.geom_conaffinity[g])
+    ]
+    if world:
+        more = f" (and {len(world) - 1} more)" if len(world) > 1 else ""
+        raise ValueError(
+            f"{Path(path).name}: geom {m.geom(world[0]).name or world[0]!r}{more} of the world body "
+            f"collides but is no part of the arm, and cdmp plans against the scenario's obstacles "
+            f"only: declare it in safe_set and remove it from the file, or set its contype and "
+            f"conaffinity to 0"
+        )
+
+
 def geom_vertices(m, g):
     """Vertices, shape (k, 3), whose convex hull contains geom ``g``, in the frame of its body.
 
