@@ -179,3 +179,23 @@ def test_a_model_whose_world_body_holds_collision_geoms_is_refused_naming_one(tm
         f"{arm}</worldbody></mujoco>"
     )
     assert load_robot(str(path)).joint_names == ["j"]
+
+
+def test_a_model_with_an_active_equality_constraint_is_refused_naming_it(tmp_path):
+    """Coupled joints (or a link welded somewhere) cannot move as the planner moves them, each on
+    its own; the same constraint made inactive is accepted."""
+    text = (
+        '<mujoco><worldbody><body name="b" pos="0 0 0.1"><joint name="j" axis="0 1 0" range="-1 1"/>'
+        '<geom type="box" size="0.02 0.02 0.1" pos="0 0 0.1"/><body name="c" pos="0 0 0.2">'
+        '<joint name="k" axis="0 1 0" range="-1 1"/><geom type="box" size="0.02 0.02 0.1" pos="0 0 0.1"/>'
+        '</body></body></worldbody><equality><joint name="couple" joint1="j" joint2="k"{}/></equality></mujoco>'
+    )
+    path = tmp_path / "coupled.xml"
+    path.write_text(text.format(""))
+    with pytest.raises(
+        ValueError, match=r"coupled.xml: equality constraint 'couple' \(joint\) is active"
+    ) as error:
+        load_robot(str(path))
+    assert "\n" not in str(error.value)
+    path.write_text(text.format(' active="false"'))
+    assert load_robot(str(path)).joint_names == ["j", "k"]

@@ -230,20 +230,33 @@ def ball_polytope():
     return points / inradius
 
 
-def refuse_world_geoms(m, path):
-    """Refuse a model whose world body itself holds collision geoms (a floor, a table): they are
-    no part of the arm, so neither its cover nor the MuJoCo check sees them, and a motion
-    certified against the scenario's obstacles could run through them."""
+def refuse_what_the_chain_ignores(m, path):
+    """Refuse a model with what cdmp's chain of the arm's bodies does not see: collision geoms
+    held by the world body itself (a floor, a table: neither the cover nor the MuJoCo check would
+    see them, and a motion certified against the scenario's obstacles could run through them),
+    and active equality constraints (coupled joints, a link welded or connected somewhere: the
+    planner moves each joint on its own, which the robot could not follow)."""
+    import mujoco
+
+    name = Path(path).name
     world = [
         g for g in range(m.ngeom) if m.geom_bodyid[g] == 0 and (m.geom_contype[g] or m.geom_conaffinity[g])
     ]
     if world:
         more = f" (and {len(world) - 1} more)" if len(world) > 1 else ""
         raise ValueError(
-            f"{Path(path).name}: geom {m.geom(world[0]).name or world[0]!r}{more} of the world body "
+            f"{name}: geom {m.geom(world[0]).name or world[0]!r}{more} of the world body "
             f"collides but is no part of the arm, and cdmp plans against the scenario's obstacles "
             f"only: declare it in safe_set and remove it from the file, or set its contype and "
             f"conaffinity to 0"
+        )
+    active = np.flatnonzero(m.eq_active0)
+    if active.size:
+        e = int(active[0])
+        kind = mujoco.mjtEq(m.eq_type[e]).name[5:].lower()
+        raise ValueError(
+            f"{name}: equality constraint {m.eq(e).name or e!r} ({kind}) is active, and cdmp plans "
+            f'each joint on its own: remove it, or make it inactive (active="false")'
         )
 
 

@@ -337,7 +337,7 @@ def load_robot(
     else:
         raise ValueError(f"robot model must be kinova_gen3, panda or a .urdf / .xml path, got {model!r}")
     m, _ = _model.compile_model(path, fixed)
-    _model.refuse_world_geoms(m, path)
+    _model.refuse_what_the_chain_ignores(m, path)
     chain, joint_names, limits = _model.chain_from_model(m)
     for side, value in ((0, lower), (1, upper)):
         if value is not None:
