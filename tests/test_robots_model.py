@@ -124,15 +124,19 @@ def test_a_builtin_file_given_by_path_reuses_its_stored_cover():
     assert by_path.joint_names == by_name.joint_names
 
 
-def test_fixed_joints_must_name_joints_of_a_urdf_and_are_refused_for_an_mjcf():
+def test_fixed_joints_must_name_joints_of_the_file_and_are_held_in_a_urdf_and_an_mjcf():
     from cdmp.errors import FieldError
     from cdmp.robots.model import BUILTIN
 
     with pytest.raises(FieldError, match=r"fixed_joints names 'panda_finger_joint3', which is not a joint"):
         load_robot("panda", fixed_joints=["panda_finger_joint1", "panda_finger_joint3"])
-    # an MJCF's joints are fixed in the file: ignoring the list would plan for joints meant to be held
-    with pytest.raises(FieldError, match=r"fixed_joints applies to a URDF only"):
-        load_robot("kinova_gen3", fixed_joints=["Actuator7"])
+    with pytest.raises(
+        FieldError, match=r"fixed_joints names 'Actuator8', which is not a joint of robot.xml"
+    ):
+        load_robot("kinova_gen3", fixed_joints=["Actuator8"])
+    # an MJCF's held joint is no joint of the plan: its body is fixed where the file puts it
+    held = load_robot("kinova_gen3", fixed_joints=["Actuator7"])
+    assert held.joint_names == [f"Actuator{i}" for i in range(1, 7)]
     assert (
         load_robot(str(BUILTIN["kinova_gen3"]["file"]())).joint_names == load_robot("kinova_gen3").joint_names
     )
@@ -199,3 +203,60 @@ def test_a_model_with_an_active_equality_constraint_is_refused_naming_it(tmp_pat
     assert "\n" not in str(error.value)
     path.write_text(text.format(' active="false"'))
     assert load_robot(str(path)).joint_names == ["j", "k"]
+
+
+GRIPPER_MJCF = """<mujoco>
+  <compiler angle="radian"/>
+  <worldbody>
+    <body name="base"><geom type="box" size="0.05 0.05 0.05"/>
+      <body name="arm" pos="0 0 0.1"><joint name="swing" axis="0 1 0" range="-1 1" ref="0.2"/>
+        <geom type="capsule" fromto="0 0 0 0 0 0.3" size="0.03"/>
+        <body name="hand" pos="0 0 0.35"><geom type="box" size="0.04 0.02 0.02"/>
+          <body name="left" pos="0.02 0 0.04"><joint name="left" type="slide" axis="1 0 0" range="0 0.04" ref="0.01"/>
+            <geom type="box" size="0.005 0.01 0.02"/></body>
+          <body name="right" pos="-0.02 0 0.04"><joint name="right" type="slide" axis="-1 0 0" range="0 0.04"/>
+            <geom type="box" size="0.005 0.01 0.02"/></body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <equality><joint joint1="left" joint2="right"/></equality>
+</mujoco>
+"""
+"""An arm with a two-finger gripper, as robot MJCF files have them: the fingers are slide joints
+coupled by an equality constraint."""
+
+
+def test_an_mjcfs_gripper_joints_are_refused_unless_held_still_and_then_the_fingers_ride_fixed(tmp_path):
+    import mujoco
+
+    path = tmp_path / "gripper.xml"
+    path.write_text(GRIPPER_MJCF)
+    with pytest.raises(
+        ValueError, match=r"joint 'left' \(slide\): only revolute .* robot.fixed_joints holds"
+    ):
+        load_robot(str(path))
+    robot = load_robot(str(path), fixed_joints=["left", "right"])
+    assert robot.joint_names == ["swing"]
+    # the fingers are rigidly joined to the hand: no self pair between them and it
+    names = robot.link_names
+    assert not {frozenset((names[a], names[b])) for a, b in robot.self_link_pairs} & {
+        frozenset(("hand", "left")),
+        frozenset(("hand", "right")),
+        frozenset(("left", "right")),
+    }
+    # the frames equal MuJoCo's with the fingers at their reference positions
+    m = mujoco.MjModel.from_xml_path(str(path))
+    d = mujoco.MjData(m)
+    for q in (-0.7, 0.0, 0.9):
+        d.qpos[m.jnt_qposadr[m.joint("swing").id]] = q
+        mujoco.mj_kinematics(m, d)
+        R, p = robot.link_frames(np.array([[q]]))
+        assert (
+            np.abs(p[0] - d.xpos[1:]).max() < 1e-12
+            and np.abs(R[0] - d.xmat[1:].reshape(-1, 3, 3)).max() < 1e-12
+        )
+    # a coupling of a joint that moves is still refused
+    path.write_text(GRIPPER_MJCF.replace('joint1="left" joint2="right"', 'joint1="swing" joint2="right"'))
+    with pytest.raises(ValueError, match="equality constraint 0 \\(joint\\) is active"):
+        load_robot(str(path), fixed_joints=["left", "right"])

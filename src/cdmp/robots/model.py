@@ -100,9 +100,7 @@ def urdf_for_mujoco(path, fixed_joints=()):
             elif kind == "collision":
                 raise FileNotFoundError(f"{path}: collision mesh not found: {name}")
     joints = list(root.iter("joint"))
-    unknown = sorted(set(fixed_joints) - {joint.get("name") for joint in joints})
-    if unknown:
-        raise FieldError("fixed_joints", f"names {unknown[0]!r}, which is not a joint of {path.name}")
+    _refuse_unknown(fixed_joints, {joint.get("name") for joint in joints}, path)
     for joint in joints:
         if joint.get("name") in fixed_joints:
             joint.set("type", "fixed")
@@ -112,27 +110,33 @@ def urdf_for_mujoco(path, fixed_joints=()):
 
 
 def compile_model(path, fixed_joints=()):
-    """``(mujoco.MjModel, xml text)`` of a URDF or MJCF file; ``fixed_joints`` (a URDF's only: an
-    MJCF states its own) must name joints of the file."""
+    """``(mujoco.MjModel, xml text)`` of a URDF or MJCF file; ``fixed_joints`` must name joints of
+    the file. A URDF's become fixed joints in the text MuJoCo compiles; an MJCF's stay in its
+    model, at their reference position (``qpos0``), and :func:`chain_from_model` holds them there."""
     import mujoco
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"robot model file not found: {path}")
-    if fixed_joints and path.suffix.lower() != ".urdf":
-        # ignoring them would plan for joints the user meant to hold still
-        raise FieldError(
-            "fixed_joints", f"applies to a URDF only; {path.name} is an MJCF, whose file fixes its joints"
-        )
     try:
         if path.suffix.lower() == ".urdf":
             text = urdf_for_mujoco(path, fixed_joints)
             return mujoco.MjModel.from_xml_string(text), text
-        return mujoco.MjModel.from_xml_path(str(path)), path.read_text()
+        m = mujoco.MjModel.from_xml_path(str(path))
     except FieldError:
         raise
     except (ValueError, ET.ParseError) as error:
         raise ValueError(f"{path}: {' '.join(str(error).split())}") from None
+    _refuse_unknown(fixed_joints, {m.joint(j).name for j in range(m.njnt)}, path)
+    return m, path.read_text()
+
+
+def _refuse_unknown(fixed_joints, names, path):
+    """A ``fixed_joints`` entry that names no joint of the file (``names``) is refused: a
+    misspelt name would leave the joint it meant free to be planned."""
+    unknown = sorted(set(fixed_joints) - set(names))
+    if unknown:
+        raise FieldError("fixed_joints", f"names {unknown[0]!r}, which is not a joint of {Path(path).name}")
 
 
 def _quat_to_matrix(quat):
@@ -146,8 +150,10 @@ def _quat_to_matrix(quat):
     )
 
 
-def chain_from_model(m):
-    """The :class:`Chain` of every body of a compiled MuJoCo model except the world.
+def chain_from_model(m, fixed_joints=()):
+    """The :class:`Chain` of every body of a compiled MuJoCo model except the world; a joint named
+    in ``fixed_joints`` is held at its reference position (``qpos0``, where the file puts its body),
+    so its body is rigidly fixed to its parent there.
 
     Returns
     -------
@@ -159,17 +165,27 @@ def chain_from_model(m):
 
     names, parent, joint, local = [], [], [], []
     axes, points, joint_names, limits = [], [], [], []
+    held = set(fixed_joints)
     for j in range(m.njnt):
-        if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
-            raise ValueError(f"joint {m.joint(j).name!r}: only revolute (hinge) joints are supported")
+        if m.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE and m.joint(j).name not in held:
+            kind = mujoco.mjtJoint(m.jnt_type[j]).name[6:].lower()
+            raise ValueError(
+                f"joint {m.joint(j).name!r} ({kind}): only revolute (hinge) joints can be planned; "
+                f"robot.fixed_joints holds a joint still"
+            )
     for b in range(1, m.nbody):
-        if m.body_jntnum[b] > 1:
-            raise ValueError(f"body {m.body(b).name!r} has {m.body_jntnum[b]} joints; one at most")
+        moving = [
+            j
+            for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b])
+            if m.joint(j).name not in held
+        ]
+        if len(moving) > 1:
+            raise ValueError(f"body {m.body(b).name!r} has {len(moving)} joints; one at most")
         names.append(m.body(b).name)
         parent.append(int(m.body_parentid[b]) - 1)
         R, p = _quat_to_matrix(m.body_quat[b]), np.array(m.body_pos[b], float)
-        if m.body_jntnum[b] == 1:
-            j = int(m.body_jntadr[b])
+        if moving:
+            (j,) = moving
             joint.append(len(axes))
             axes.append(np.array(m.jnt_axis[j], float))
             points.append(np.array(m.jnt_pos[j], float))
@@ -230,12 +246,13 @@ def ball_polytope():
     return points / inradius
 
 
-def refuse_what_the_chain_ignores(m, path):
+def refuse_what_the_chain_ignores(m, path, fixed_joints=()):
     """Refuse a model with what cdmp's chain of the arm's bodies does not see: collision geoms
     held by the world body itself (a floor, a table: neither the cover nor the MuJoCo check would
     see them, and a motion certified against the scenario's obstacles could run through them),
     and active equality constraints (coupled joints, a link welded or connected somewhere: the
-    planner moves each joint on its own, which the robot could not follow)."""
+    planner moves each joint on its own, which the robot could not follow), but for couplings of
+    ``fixed_joints`` only."""
     import mujoco
 
     name = Path(path).name
@@ -250,8 +267,14 @@ def refuse_what_the_chain_ignores(m, path):
             f"only: declare it in safe_set and remove it from the file, or set its contype and "
             f"conaffinity to 0"
         )
-    active = np.flatnonzero(m.eq_active0)
-    if active.size:
+    held = {j for j in range(m.njnt) if m.joint(j).name in set(fixed_joints)}
+    active = [
+        e
+        for e in np.flatnonzero(m.eq_active0)
+        # a coupling of joints held still (a gripper's fingers) constrains nothing that moves
+        if not (m.eq_type[e] == mujoco.mjtEq.mjEQ_JOINT and {m.eq_obj1id[e], m.eq_obj2id[e]} - {-1} <= held)
+    ]
+    if active:
         e = int(active[0])
         kind = mujoco.mjtEq(m.eq_type[e]).name[5:].lower()
         raise ValueError(

@@ -248,7 +248,7 @@ def _generated_covers(path, mtime, fixed_joints):
     taken only where :func:`covers_contain` proves them again on this file's meshes (0.4 s for
     the Panda's), else generated again."""
     m, _ = _model.compile_model(path, fixed_joints)
-    chain, _, _ = _model.chain_from_model(m)
+    chain, _, _ = _model.chain_from_model(m, fixed_joints)
     vertices = link_vertices(m, chain)
     names = list(vertices)
     key = repr((names, COVER_MAX_EDGE)).encode() + b"".join(v.tobytes() for v in vertices.values())
@@ -314,7 +314,8 @@ def load_robot(
     srdf : path, optional
         SRDF whose ``disable_collisions`` pairs are left out of the self-collision pairs.
     fixed_joints : list of str, optional
-        URDF joints to treat as fixed (for a URDF: every joint that is not one of the arm's).
+        Joints held still, each at its reference position (0 but for an MJCF ``ref``): every
+        joint of the file that is not one of the arm's, such as a gripper's fingers.
     """
     # trimesh is only imported where a cover is generated (its import takes about a second), but a
     # missing extra is reported here, before anything else
@@ -337,8 +338,8 @@ def load_robot(
     else:
         raise ValueError(f"robot model must be kinova_gen3, panda or a .urdf / .xml path, got {model!r}")
     m, _ = _model.compile_model(path, fixed)
-    _model.refuse_what_the_chain_ignores(m, path)
-    chain, joint_names, limits = _model.chain_from_model(m)
+    chain, joint_names, limits = _model.chain_from_model(m, fixed)
+    _model.refuse_what_the_chain_ignores(m, path, fixed)
     for side, value in ((0, lower), (1, upper)):
         if value is not None:
             value = np.asarray(value, float).reshape(-1)

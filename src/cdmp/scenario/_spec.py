@@ -202,7 +202,7 @@ class RobotSpec(_Spec):
     srdf: str | None = None  # an SRDF whose disable_collisions pairs are no self pairs (a path)
     lower: Vector | None = None  # joint limits narrower than the model file's (rad), one per joint
     upper: Vector | None = None
-    fixed_joints: list[str] | None = None  # a URDF's joints held at zero (e.g. a gripper's fingers)
+    fixed_joints: list[str] | None = None  # joints held at their reference position (a gripper's fingers)
     joint_margin: Bound = None  # clearance from the joint limits (rad), one or one per joint
     self_collision: bool = True
     tool_safe_set: SafeSetSpec | None = None  # stay inside / avoid, for the tool point
