@@ -2,8 +2,9 @@
 solved by ``cdmp solve`` in a new process, and every certified joint trajectory is replayed by an
 independent MuJoCo checker on the models' real meshes.
 
-Scenes (seeded) for the Kinova Gen3, the Franka Panda and ``round7``, an arm of round primitives
-loaded by path (``models/round7.xml``): a joint demonstration (a
+Scenes (seeded) for the Kinova Gen3, the Franka Panda, ``round7``, an arm of round primitives
+loaded by path (``models/round7.xml``), and ``gripper7``, the same with reference angles on three
+hinges and a held two-finger gripper (``models/gripper7.xml``): a joint demonstration (a
 minimum-jerk-timed curve through two or three random poses inside the joint limits, clear of the
 arm itself on its meshes) and obstacles placed with MuJoCo so that the nominal motion's arm passes
 a few centimetres from them or through them: boxes, spheres, capsules, walls and tables (large
@@ -16,7 +17,7 @@ goal pose).
 
 The checker imports nothing from cdmp: it loads the model files themselves (robosuite's
 ``kinova3/robot.xml``; example-robot-data's Panda URDF with its fingers fixed closed and its SRDF's
-disabled pairs; round7's MJCF as it is), adds the scenario's obstacles (read from the YAML) as MuJoCo geoms on mocap
+disabled pairs; round7's MJCF as it is, gripper7's with its held joints deleted), adds the scenario's obstacles (read from the YAML) as MuJoCo geoms on mocap
 bodies, and a workspace box as six boxes beyond its faces, replays the exported 1 kHz ``q`` and
 takes ``mj_geomDistance`` of every robot geom / obstacle pair and every allowed self pair, the
 joint-limit violations against the model's limits and against the scenario's tightened ones, and
@@ -107,6 +108,24 @@ def _round7_spec():
     return mujoco.MjSpec.from_file(str(ROUND7)), set()
 
 
+GRIPPER7 = ROUND7.with_name("gripper7.xml")
+"""round7 with reference angles (``ref``) on three hinges and a two-finger gripper whose slide
+joints, coupled by an equality constraint, the scenario holds still (``fixed_joints``)."""
+GRIPPER7_HELD = ("finger_l", "finger_r")
+
+
+def _gripper7_spec():
+    """The file as it is, its held joints and their coupling deleted: the fingers then ride the
+    hand where the file puts them, which is where MuJoCo's ``qpos0`` puts them."""
+    spec = mujoco.MjSpec.from_file(str(GRIPPER7))
+    for equality in list(spec.equalities):
+        if {equality.name1, equality.name2} & set(GRIPPER7_HELD):
+            spec.delete(equality)
+    for name in GRIPPER7_HELD:
+        spec.delete(spec.joint(name))
+    return spec, set()
+
+
 ARMS = {
     "kinova_gen3": {
         "spec": _gen3_spec,
@@ -126,6 +145,13 @@ ARMS = {
         "flange": "flange",
         "home": [0.0, 0.6, 0.0, 1.2, 0.0, 0.8, 0.0],
         "robot": {"mjcf": str(ROUND7)},
+    },
+    "gripper7": {
+        "spec": _gripper7_spec,
+        "joints": [f"j{i}" for i in range(1, 8)],
+        "flange": "hand",
+        "home": [0.0, 0.6, 0.0, 1.2, 0.0, 0.8, 0.0],
+        "robot": {"mjcf": str(GRIPPER7), "fixed_joints": list(GRIPPER7_HELD)},
     },
 }
 """The audited arms; a scenario names one by ``robot`` (default ``{model: <its key>}``)."""
