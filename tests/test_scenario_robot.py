@@ -553,7 +553,7 @@ def test_an_unreachable_demonstration_sample_exits_2_naming_the_sample_and_write
             "goal.position must have 3 coordinates (a tool point in the base frame, m), got 2",
         ),
         ({"goal": {"position": [5.0, 0.0, 0.3]}}, {}, "goal.position [5, 0, 0.3] is out of reach"),
-        ({"goal": {"point": [0.5, 0.0, 0.3]}}, {}, "goal.position is required"),
+        ({"goal": {"point": [0.5, 0.0, 0.3]}}, {}, "goal.point is not a known field (known: position)"),
         (
             {"demonstration": {"file": "joints.csv", "ik_tolerance": 0}},
             {},

@@ -20,7 +20,8 @@ def _validate(path, data):
     try:
         return ScenarioSpec.model_validate(data)
     except ValidationError as err:
-        errors = err.errors()
+        # an unknown field first: a misspelt name is what leaves the right one missing
+        errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
         more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
         raise ScenarioError(path, _describe(errors[0]) + more) from None
 
