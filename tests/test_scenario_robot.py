@@ -623,3 +623,67 @@ def test_a_tool_point_path_given_as_joints_says_how_to_mark_it_cartesian(tmp_pat
     pytest.importorskip("mujoco")
     text = refused(tmp_path, GEN3_REACH, start=(0.3, 0.0, 0.5), goal=(0.4, 0.0, 0.5))
     assert "(a tool-point path t,x,y,z needs demonstration.space: cartesian)" in text
+
+
+def write_columns(tmp_path, header, order, scenario=SWEEP, extra=0):
+    """The SWEEP demonstration's joint columns written in ``order`` under ``header`` (names after
+    ``t``), with ``extra`` columns of zeros after them."""
+    T, Q = min_jerk_demo(np.array([-1.0, -0.3, 0.8]), np.array([1.0, -0.3, 0.8]), duration=1.0)
+    data = np.column_stack([T, Q[:, order], np.zeros((len(T), extra))])
+    np.savetxt(tmp_path / "joints.csv", data, delimiter=",", header=",".join(["t", *header]), comments="")
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(scenario))
+    return path
+
+
+def test_a_demonstration_whose_header_names_the_joints_is_read_by_name_in_any_order(tmp_path, toy_models):
+    positional = load_scenario(write_columns(tmp_path, ["q1", "q2", "q3"], [0, 1, 2])).demonstration[1]
+    named = load_scenario(write_columns(tmp_path, ["joint3", "joint1", "joint2"], [2, 0, 1])).demonstration[1]
+    np.testing.assert_array_equal(named, positional)
+
+
+@pytest.mark.parametrize(
+    "header, extra, message",
+    [
+        (
+            ["joint1", "joint2", "q3"],
+            0,
+            "names joints of toy3 but not joint3 (its joints: joint1, joint2, joint3)",
+        ),
+        (["joint1", "joint1", "joint2"], 0, "column 'joint1' is given twice"),
+        (
+            ["joint1", "joint2", "joint3", "gripper"],
+            1,
+            "column 'gripper' is no joint of toy3 (its joints: joint1",
+        ),
+    ],
+)
+def test_a_header_that_names_some_joints_but_not_as_the_arm_has_them_is_refused(
+    tmp_path, toy_models, header, extra, message
+):
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(write_columns(tmp_path, header, [0, 1, 2], extra=extra))
+    assert f"scene.yaml: demonstration.file joints.csv{'' if 'names' in message else ':'} {message}" in str(
+        err.value
+    )
+
+
+def test_a_pandas_recording_with_its_fingers_in_alphabetical_order_drops_the_held_fingers(tmp_path):
+    """A joint-state recording lists the Panda's nine joints in its own (alphabetical) order; the
+    fingers, held by the built-in model, are dropped and the arm's joints are read by name."""
+    pytest.importorskip("mujoco")
+    home = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    T, Q = min_jerk_demo(home, home + 0.3, duration=1.0)
+    names = [f"panda_joint{i}" for i in range(1, 8)]
+    recorded = ["panda_finger_joint1", "panda_finger_joint2", *names]
+    data = np.column_stack([T, np.full((len(T), 2), 0.04), Q])
+    np.savetxt(tmp_path / "joints.csv", data, delimiter=",", header=",".join(["t", *recorded]), comments="")
+    path = tmp_path / "scene.yaml"
+    ball = {"type": "sphere", "center": [0.8, 0.0, 0.2], "radius": 0.05}
+    scenario = {
+        "robot": {"model": "panda"},
+        "demonstration": {"file": "joints.csv"},
+        "safe_set": {"avoid": [ball]},
+    }
+    path.write_text(yaml.safe_dump(scenario))
+    np.testing.assert_array_equal(load_scenario(path).demonstration[1], Q)

@@ -51,7 +51,7 @@ from ._errors import _short as _short  # re-exported: the tests cut values by th
 from ._errors import _validate
 from ._files import MAX_FILE_BYTES, MAX_YAML_DEPTH, MAX_YAML_VALUES, _demonstration, read_yaml
 from ._problem import _problem
-from ._robot import _check_in_mujoco, _joint_task, _robot
+from ._robot import _check_in_mujoco, _joint_columns, _joint_task, _robot
 from ._spec import (
     GOAL_FORMS,
     IK_TOLERANCE,
@@ -217,7 +217,8 @@ def load_scenario(path, data=None):
     path = Path(path)
     spec = _validate(path, read_yaml(path) if data is None else data)
     robot = None if spec.robot is None else _robot(path, spec.robot)
-    T, Y = _demonstration(path, spec.demonstration)
+    T, Y, columns = _demonstration(path, spec.demonstration)
+    Y = _joint_columns(path, spec, Y, columns, robot)
     Y, spec, ik = _joint_task(path, spec, T, Y, robot)
     inputs = (path,) if spec.demonstration.file is None else (path, path.parent / spec.demonstration.file)
     return Scenario(

@@ -171,8 +171,9 @@ def read_yaml(path, needs="at least 'demonstration' and 'safe_set'"):
 
 
 def _read_csv(path, named_by):
-    """Samples of a CSV demonstration, read once per version of the file (a sweep loads the same
-    demonstration for every variant: parsing it was a fifth of a variant's time); read-only."""
+    """Samples ``(t (n,), y (n, d), column names (d,))`` of a CSV demonstration, read once per
+    version of the file (a sweep loads the same demonstration for every variant: parsing it was a
+    fifth of a variant's time); read-only."""
     try:
         info = path.stat()
     except (OSError, ValueError):  # missing, unreadable, a NUL in its name
@@ -183,9 +184,9 @@ def _read_csv(path, named_by):
 @functools.lru_cache(maxsize=16)
 def _parsed_csv(path, resolved, mtime_ns, size, named_by):
     """:func:`_parse_csv` of ``path`` (as named in errors), cached by what identifies its version."""
-    T, Y = _parse_csv(Path(path), named_by)
+    T, Y, columns = _parse_csv(Path(path), named_by)
     T.flags.writeable = Y.flags.writeable = False
-    return T, Y
+    return T, Y, columns
 
 
 def _parse_csv(path, named_by):
@@ -238,7 +239,7 @@ def _parse_csv(path, named_by):
         raise ScenarioError(path, f"row {line} column {_short(header[j])}: {cell} {rule}")
     lines = [line for line, _ in rows[1:]]
     _check_samples(values[:, 0], lambda k: (path, f"row {lines[k]}"), (path, "has"))
-    return values[:, 0], values[:, 1:]
+    return values[:, 0], values[:, 1:], tuple(header[1:])
 
 
 def _number(path, line, column, cell):
@@ -270,6 +271,8 @@ def _check_samples(T, where, count_where):
 
 
 def _demonstration(path, spec):
+    """``(t (n,), y (n, d), column names (d,) or None)`` of the scenario's demonstration: a CSV
+    file's header names its columns, inline points have none."""
     if spec.file is not None:
         return _read_csv(path.parent / spec.file, f"demonstration.file in {path}")
     T, rows = np.asarray(spec.points.t), spec.points.y
@@ -287,4 +290,4 @@ def _demonstration(path, spec):
                 f"demonstration.points.y[{k}] has {len(row)} coordinates, expected {max(d, 1)} like y[0]",
             )
     _check_samples(T, lambda k: (path, f"demonstration.points.t[{k}]"), (path, "demonstration.points has"))
-    return T, np.asarray(rows, dtype=float).reshape(len(T), d)
+    return T, np.asarray(rows, dtype=float).reshape(len(T), d), None

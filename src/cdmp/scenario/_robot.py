@@ -59,6 +59,38 @@ def _robot(file, spec):
         raise ScenarioError(file, f"robot.{field}: {err}") from None
 
 
+def _joint_columns(file, spec, Y, columns, robot):
+    """A joint demonstration (n, d) in the robot's joint order. A CSV whose header names every one
+    of the arm's joints (as a kinesthetic recording's often does, in its own order, with the
+    gripper's held joints beside them) is read by those names; one that names none of them
+    (``t,q1,...``) by position, as it stands. Naming only some, naming one twice, or a column
+    that is neither an arm joint nor a held one is refused, naming the column."""
+    if robot is None or columns is None or spec.demonstration.space == "cartesian":
+        return Y
+    joints, held = list(robot.joint_names), set(getattr(robot, "fixed_joints", ()))
+    named = [c for c in columns if c in joints]
+    if not named:
+        return Y
+    where = f"demonstration.file {spec.demonstration.file}"
+    twice = sorted({c for c in named if named.count(c) > 1})
+    if twice:
+        raise ScenarioError(file, f"{where}: column {twice[0]!r} is given twice")
+    missing = [j for j in joints if j not in named]
+    if missing:
+        raise ScenarioError(
+            file,
+            f"{where} names joints of {robot.name} but not {', '.join(missing)} (its joints: {', '.join(joints)})",
+        )
+    other = [c for c in columns if c not in joints and c not in held]
+    if other:
+        raise ScenarioError(
+            file,
+            f"{where}: column {other[0]!r} is no joint of {robot.name} (its joints: {', '.join(joints)}"
+            + (f"; held: {', '.join(sorted(held))})" if held else ")"),
+        )
+    return Y[:, [list(columns).index(j) for j in joints]]
+
+
 def _joint_task(file, spec, T, Y, robot):
     """A robot scenario's Cartesian demonstration (``demonstration.space: cartesian``) and goal
     (``goal: {position: [x, y, z]}``) turned into joint vectors by the IK of the tool point
