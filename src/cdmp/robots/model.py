@@ -221,31 +221,6 @@ def collision_geoms(m):
     ]
 
 
-BALL_POINTS = 192
-"""Points of the polytope that stands for a round geom (:func:`ball_polytope`)."""
-
-PRISM_SIDES = 32
-"""Sides of the prism that stands for a cylinder (:func:`geom_vertices`)."""
-
-
-@functools.lru_cache(maxsize=1)
-def ball_polytope():
-    """Vertices, shape (BALL_POINTS, 3), of a polytope that contains the unit ball.
-
-    Points spread evenly on the unit sphere (a Fibonacci lattice) span a polytope whose faces are
-    at distance ``rho < 1`` from the centre (its inradius, read off the hull's face planes); scaled
-    by ``1 / rho`` it contains the ball, and reaches at most ``1 / rho - 1`` (2 %) beyond it.
-    """
-    from scipy.spatial import ConvexHull
-
-    k = np.arange(BALL_POINTS) + 0.5
-    z = 1 - 2 * k / BALL_POINTS
-    phi = np.pi * (3 - np.sqrt(5)) * k
-    points = np.column_stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z])
-    inradius = -ConvexHull(points).equations[:, 3].max()  # unit outward normals: n.x + b <= 0 inside
-    return points / inradius
-
-
 def refuse_what_the_chain_ignores(m, path, fixed_joints=()):
     """Refuse a model with what cdmp's chain of the arm's bodies does not see: collision geoms
     held by the world body itself (a floor, a table: neither the cover nor the MuJoCo check would
@@ -281,6 +256,31 @@ def refuse_what_the_chain_ignores(m, path, fixed_joints=()):
             f"{name}: equality constraint {m.eq(e).name or e!r} ({kind}) is active, and cdmp plans "
             f'each joint on its own: remove it, or make it inactive (active="false")'
         )
+
+
+BALL_POINTS = 192
+"""Points of the polytope that stands for a round geom (:func:`ball_polytope`)."""
+
+PRISM_SIDES = 32
+"""Sides of the prism that stands for a cylinder (:func:`geom_vertices`)."""
+
+
+@functools.lru_cache(maxsize=1)
+def ball_polytope():
+    """Vertices, shape (BALL_POINTS, 3), of a polytope that contains the unit ball.
+
+    Points spread evenly on the unit sphere (a Fibonacci lattice) span a polytope whose faces are
+    at distance ``rho < 1`` from the centre (its inradius, read off the hull's face planes); scaled
+    by ``1 / rho`` it contains the ball, and reaches at most ``1 / rho - 1`` (2 %) beyond it.
+    """
+    from scipy.spatial import ConvexHull
+
+    k = np.arange(BALL_POINTS) + 0.5
+    z = 1 - 2 * k / BALL_POINTS
+    phi = np.pi * (3 - np.sqrt(5)) * k
+    points = np.column_stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z])
+    inradius = -ConvexHull(points).equations[:, 3].max()  # unit outward normals: n.x + b <= 0 inside
+    return points / inradius
 
 
 def geom_vertices(m, g):
