@@ -784,3 +784,12 @@ def test_a_nominal_motion_safe_inside_the_tightening_is_returned_as_it_is():
     fast = float(np.linalg.norm(dmp.rollout()[2], axis=1).max())
     limited = Problem(dmp, problem.safe_set, limits=Limits(max_speed=0.9 * fast))
     assert solve(limited).solver["start_used"] != "nominal, as demonstrated"
+
+
+def test_a_one_dimensional_motion_blocked_by_a_ball_is_not_certified_without_a_crash():
+    """A motion in one coordinate has no direction perpendicular to it for a detour, so the
+    detours' turned directions are none (they were built from an empty set and raised): a ball
+    across a 1-D reach cannot be passed, and the result says so."""
+    dmp = DMP(n_basis=10).fit(*min_jerk_demo(np.array([0.0]), np.array([1.0]), duration=1.0))
+    result = solve(Problem(dmp, SafeSet(avoid=[Sphere([0.5], 0.1)])))
+    assert not result.certified and result.status in ("infeasible", "solver_failed")

@@ -365,7 +365,10 @@ def _turned(directions):
     (the one opposite it left out), unit rows (<= k - 1, d). A stretch under a ceiling and into a
     ball clears neither downwards (into the ball) nor sideways (still above the ceiling), but
     both at once: a generated thin workspace with a ball on the path, which collocation certified
-    and the exact method had no detour for."""
+    and the exact method had no detour for. Fewer than two directions (a motion in one
+    coordinate has none perpendicular to it) turn into none."""
+    if len(directions) < 2:
+        return directions[:0]
     sums = directions[0] + directions[1:]
     norms = np.linalg.norm(sums, axis=1)
     keep = norms > 1e-9
