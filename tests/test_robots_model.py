@@ -260,3 +260,35 @@ def test_an_mjcfs_gripper_joints_are_refused_unless_held_still_and_then_the_fing
     path.write_text(GRIPPER_MJCF.replace('joint1="left" joint2="right"', 'joint1="swing" joint2="right"'))
     with pytest.raises(ValueError, match="equality constraint 0 \\(joint\\) is active"):
         load_robot(str(path), fixed_joints=["left", "right"])
+
+
+def test_the_gripper_arm_is_planned_past_a_ball_with_its_fingers_held_and_checked_on_its_geoms(tmp_path):
+    """``cdmp solve`` with the fingers held: certified, and MuJoCo's check, which leaves the held
+    joints at their reference positions in the file's model, finds the fingers clear too."""
+    import json
+
+    import yaml
+    from conftest import min_jerk_demo
+
+    from cdmp.cli import main
+    from cdmp.scenario import load_scenario
+
+    (tmp_path / "gripper.xml").write_text(GRIPPER_MJCF)
+    T, Q = min_jerk_demo(np.array([-0.6]), np.array([0.6]), duration=1.0)
+    np.savetxt(tmp_path / "j.csv", np.column_stack([T, Q]), delimiter=",", header="t,swing", comments="")
+    ball = {"type": "sphere", "center": [0.0, 0.0, 0.55], "radius": 0.03}
+    scenario = {
+        "robot": {"mjcf": "gripper.xml", "fixed_joints": ["left", "right"]},
+        "demonstration": {"file": "j.csv"},
+        "safe_set": {"avoid": [ball]},
+    }
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(scenario))
+    problem = load_scenario(tmp_path / "s.yaml").problem
+    t0, q0 = problem.dmp.rollout(problem.t_end, 1000)[:2]
+    assert problem.safe_set.h(q0, t0).min() < 0.01  # the nominal swing passes the fingers under the ball
+    assert main(["solve", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "r.json")]) == 0
+    out = json.loads((tmp_path / "r.json").read_text())
+    assert out["certified"] and out["robot"]["fixed_joints"] == ["left", "right"]
+    check = out["mujoco_check"]
+    assert check["ok"] and check["min_distance"] > 0 and check["executed"]["min_distance"] > 0
+    assert check["where"]["geoms"][0].startswith(("left", "right"))  # the fingers pass closest

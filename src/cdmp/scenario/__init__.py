@@ -186,6 +186,7 @@ class Scenario:
                 "model": self.robot.name,
                 "joint_names": list(self.robot.joint_names),
                 "flange": getattr(self.robot, "flange", None),  # the link the tool is on, for a model's
+                "fixed_joints": list(getattr(self.robot, "fixed_joints", ())),  # held at their reference
                 "lipschitz": self.problem.safe_set.lipschitz,
             }
             result.trajectory["tool"] = self.robot.tool_point(NUMPY, result.trajectory["y"])
