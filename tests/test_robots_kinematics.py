@@ -241,3 +241,52 @@ def test_links_of_two_trees_have_the_base_as_their_common_ancestor_and_its_speed
     bound = chain.speed_bound([2], [[0.0, 0.0, 0.0]], above=[chain.common_ancestor(0, 2)])
     assert bound == pytest.approx(chain.speed_bound([2], [[0.0, 0.0, 0.0]]))  # the whole walk: 0.2
     assert bound == pytest.approx([0.2])
+
+
+def random_chain_mjcf(rng, n):
+    """An MJCF chain of ``n`` hinges with random body poses, tilted axes through offset points,
+    reference angles on about half of them, and a one-joint branch on the third body."""
+
+    def body(i):
+        if i == n:
+            return ""
+        pos = " ".join(f"{v:.4f}" for v in rng.uniform(-0.15, 0.15, 3) + [0, 0, 0.15])
+        quat = " ".join(f"{v:.4f}" for v in rng.normal(size=4))
+        axis = " ".join(f"{v:.3f}" for v in rng.normal(size=3))
+        point = " ".join(f"{v:.3f}" for v in rng.uniform(-0.05, 0.05, 3))
+        ref = rng.uniform(-1, 1) if rng.random() < 0.5 else 0.0
+        branch = (
+            '<body name="branch" pos="0.05 0 0.1"><joint name="branch" axis="1 0 0" range="-1 1"/>'
+            '<geom type="box" size="0.01 0.01 0.01"/></body>'
+            if i == 2
+            else ""
+        )
+        return (
+            f'<body name="b{i}" pos="{pos}" quat="{quat}"><joint name="j{i}" axis="{axis}" pos="{point}" '
+            f'range="-2 2" ref="{ref:.4f}"/><geom type="box" size="0.02 0.02 0.05"/>{branch}{body(i + 1)}</body>'
+        )
+
+    return f'<mujoco><compiler angle="radian"/><worldbody>{body(0)}</worldbody></mujoco>'
+
+
+def test_random_chains_frames_equal_mujoco_and_their_speed_bounds_hold_on_random_poses():
+    """On 20 random chains (refs, tilted and offset axes, a branch): the frames equal
+    ``mj_kinematics``'s, and no point fixed in a link moves faster than its ``speed_bound``
+    (MuJoCo's own Jacobian, ``mj_jac``, at random poses)."""
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        m = mujoco.MjModel.from_xml_string(random_chain_mjcf(rng, int(rng.integers(3, 8))))
+        assert_frames_equal_mujoco(m)
+        chain, _, _ = chain_from_model(m)
+        links = np.arange(len(chain.names))
+        points = rng.uniform(-0.1, 0.1, (len(links), 3))
+        bound = chain.speed_bound(links, points)
+        d = mujoco.MjData(m)
+        for q in rng.uniform(-2, 2, (10, m.nq)):
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            for k in links:
+                jac = np.zeros((3, m.nv))
+                mujoco.mj_jac(m, d, jac, None, d.xpos[k + 1] + d.xmat[k + 1].reshape(3, 3) @ points[k], k + 1)
+                assert np.linalg.norm(jac, 2) <= bound[k] * (1 + 1e-12) + 1e-15
