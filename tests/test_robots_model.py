@@ -113,7 +113,7 @@ def test_without_the_robots_extra_the_error_says_what_to_install(monkeypatch):
     assert "\n" not in str(error.value)
 
 
-def test_a_builtin_file_given_by_path_reuses_its_stored_cover():
+def test_a_builtin_file_given_by_path_reuses_its_stored_cover_and_data_sheet_rates():
     from cdmp.robots.model import BUILTIN
 
     by_name = load_robot("panda")
@@ -122,6 +122,9 @@ def test_a_builtin_file_given_by_path_reuses_its_stored_cover():
     )
     assert np.array_equal(by_path.radii, by_name.radii)
     assert by_path.joint_names == by_name.joint_names
+    # the same robot: its makers' rates too
+    assert np.array_equal(by_path.max_velocity, by_name.max_velocity)
+    assert np.array_equal(by_path.max_acceleration, by_name.max_acceleration)
 
 
 def test_fixed_joints_must_name_joints_of_the_file_and_are_held_in_a_urdf_and_an_mjcf():
@@ -137,6 +140,9 @@ def test_fixed_joints_must_name_joints_of_the_file_and_are_held_in_a_urdf_and_an
     # an MJCF's held joint is no joint of the plan: its body is fixed where the file puts it
     held = load_robot("kinova_gen3", fixed_joints=["Actuator7"])
     assert held.joint_names == [f"Actuator{i}" for i in range(1, 7)]
+    # and so are its data-sheet rates, by joint name
+    assert held.max_velocity == pytest.approx([1.37] * 4 + [1.15] * 2)
+    assert held.max_acceleration == pytest.approx([1.56] * 4 + [3.0] * 2)
     assert (
         load_robot(str(BUILTIN["kinova_gen3"]["file"]())).joint_names == load_robot("kinova_gen3").joint_names
     )

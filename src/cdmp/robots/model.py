@@ -63,6 +63,7 @@ def _example_robot_data_file(relative):
 BUILTIN = {
     "kinova_gen3": {
         "file": lambda: _robosuite_file("models/assets/robots/kinova3/robot.xml"),
+        "joints": tuple(f"Actuator{i}" for i in range(1, 8)),
         "srdf": None,
         "flange": "right_hand",
         "fixed_joints": (),
@@ -71,6 +72,7 @@ BUILTIN = {
     },
     "panda": {
         "file": lambda: _example_robot_data_file("panda_description/urdf/panda.urdf"),
+        "joints": tuple(f"panda_joint{i}" for i in range(1, 8)),
         "srdf": lambda: _example_robot_data_file("panda_description/srdf/panda.srdf"),
         "flange": "panda_hand_tcp",
         "fixed_joints": ("panda_finger_joint1", "panda_finger_joint2"),

@@ -372,6 +372,13 @@ def load_robot(
     else:
         covers, excess = _generated_covers(str(Path(path).resolve()), Path(path).stat().st_mtime, fixed)
     disabled = _model.srdf_disabled_pairs(srdf) if srdf else ()
+    # the makers' rates belong to the physical robot: also for its own file given by path, and for
+    # the joints left when some are held, by name
+    maker = spec or (_model.BUILTIN[stored] if stored is not None else None)
+    rates = (None, None)
+    if maker is not None and set(joint_names) <= set(maker["joints"]):
+        index = [maker["joints"].index(n) for n in joint_names]
+        rates = (maker["max_velocity"][index], maker["max_acceleration"][index])
     return Robot(
         name,
         path,
@@ -382,8 +389,7 @@ def load_robot(
         default_flange(chain) if flange is None else flange,
         fixed,
         disabled,
-        spec["max_velocity"] if spec else None,
-        spec["max_acceleration"] if spec else None,
+        *rates,
         tool,
         tool_radius,
         excess,
