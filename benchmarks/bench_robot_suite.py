@@ -4,7 +4,8 @@ independent MuJoCo checker on the models' real meshes.
 
 Scenes (seeded) for the Kinova Gen3, the Franka Panda, ``round7``, an arm of round primitives
 loaded by path (``models/round7.xml``), and ``gripper7``, the same with reference angles on three
-hinges and a held two-finger gripper (``models/gripper7.xml``): a joint demonstration (a
+hinges and a held two-finger gripper (``models/gripper7.xml``), and with ``--random-arms K``, K
+random 7-joint arms of round geoms (:func:`random_arm_mjcf`): a joint demonstration (a
 minimum-jerk-timed curve through two or three random poses inside the joint limits, clear of the
 arm itself on its meshes) and obstacles placed with MuJoCo so that the nominal motion's arm passes
 a few centimetres from them or through them: boxes, spheres, capsules, walls and tables (large
@@ -27,7 +28,7 @@ violation (> 1e-9 rad) or a tool point closer than its safe set's margin. Findin
 ``/work/audit_findings/FINDINGS.md`` with their scene files kept there.
 
     python benchmarks/bench_robot_suite.py [--n 20] [--seed 0] [--out DIR] [--collocation] [--kinds K,...]
-        [--arms A,...]
+        [--arms A,...] [--random-arms K]
 
 (``--n`` scenes per robot; about 8 s per scene with the exact method on the shared 2-core
 machine; ``--collocation`` adds 2-3 minutes per scene, where joint-space collocation builds its NLP
@@ -155,6 +156,60 @@ ARMS = {
     },
 }
 """The audited arms; a scenario names one by ``robot`` (default ``{model: <its key>}``)."""
+
+
+def random_arm_mjcf(rng, name):
+    """A random 7-joint arm of round geoms, as a user's own MJCF might be: each link a capsule or
+    a cylinder (a ball at a third of the joints) of random length and radius, its hinge about z
+    or y tilted at random, a reference angle on about 40 % of them, a random small rotation of each
+    body, limits of 1.5-2.8 rad; a cylinder base and an empty ``tip`` body as the flange. Returns
+    the MJCF text and a home pose inside the limits."""
+    bodies, z, home = [], 0.1, []
+    for i in range(7):
+        axis = np.array([0.0, 0.0, 1.0] if i % 2 == 0 else [0.0, 1.0, 0.0]) + rng.normal(0, 0.15, 3)
+        length, radius = rng.uniform(0.08, 0.28), rng.uniform(0.025, 0.05) * (1 - 0.08 * i)
+        ref = rng.uniform(-0.5, 0.5) if rng.random() < 0.4 else 0.0
+        limit = rng.uniform(1.5, 2.8)
+        quat = " ".join(f"{v:.4f}" for v in np.r_[1.0, rng.normal(0, 0.1, 3)])
+        if rng.random() < 0.6:
+            geom = f'<geom type="capsule" fromto="0 0 {radius:.4f} 0 0 {length:.4f}" size="{radius:.4f}"/>'
+        else:
+            geom = f'<geom type="cylinder" size="{radius:.4f} {length / 2:.4f}" pos="0 0 {length / 2 + radius:.4f}"/>'
+        if rng.random() < 0.3:
+            geom += f'<geom type="sphere" size="{1.2 * radius:.4f}"/>'
+        bodies.append(
+            f'<body name="l{i + 1}" pos="0 0 {z:.4f}" quat="{quat}"><joint name="j{i + 1}" '
+            f'axis="{" ".join(f"{v:.3f}" for v in axis)}" range="{-limit:.3f} {limit:.3f}" ref="{ref:.3f}"/>{geom}'
+        )
+        z = length + radius + 0.02
+        home.append(float(np.clip(rng.uniform(-0.6, 0.6) + 0.5 * (i % 2), 0.2 - limit, limit - 0.2)))
+    text = (
+        f'<mujoco model="{name}"><compiler angle="radian"/><worldbody><body name="base">'
+        f'<geom type="cylinder" size="0.06 0.05" pos="0 0 0.05"/>{"".join(bodies)}'
+        f'<body name="tip" pos="0 0 {z:.4f}"/>{"</body>" * 7}</body></worldbody></mujoco>'
+    )
+    return text, home
+
+
+def add_random_arms(k, seed, folder):
+    """Register ``k`` random arms (:func:`random_arm_mjcf`, seeded) in :data:`ARMS`, their files
+    written into ``folder``; their names."""
+    rng, names = np.random.default_rng([seed, 1000]), []
+    folder.mkdir(parents=True, exist_ok=True)
+    for a in range(k):
+        name = f"random{a}"
+        text, home = random_arm_mjcf(rng, name)
+        path = (folder / f"{name}-seed{seed}.xml").resolve()
+        path.write_text(text)
+        ARMS[name] = {
+            "spec": lambda path=path: (mujoco.MjSpec.from_file(str(path)), set()),
+            "joints": [f"j{i}" for i in range(1, 8)],
+            "flange": "tip",
+            "home": home,
+            "robot": {"mjcf": str(path), "flange": "tip"},
+        }
+        names.append(name)
+    return names
 
 
 class Checker:
@@ -905,8 +960,12 @@ def main():
         "--kinds", default=",".join(KINDS), help="the kinds generated in turn, by name, comma-separated"
     )
     parser.add_argument("--arms", default=",".join(ARMS), help="the arms audited, comma-separated")
+    parser.add_argument(
+        "--random-arms", type=int, default=0, help="also this many random arms of round geoms (seeded)"
+    )
     args = parser.parse_args()
-    kinds, arms = args.kinds.split(","), args.arms.split(",")
+    kinds, arms = args.kinds.split(","), [a for a in args.arms.split(",") if a]  # --arms "": random ones only
+    arms += add_random_arms(args.random_arms, args.seed, args.out / "models")
     for name, asked, known in (("kinds", kinds, KINDS), ("arms", arms, ARMS)):
         unknown = sorted(set(asked) - set(known))
         if unknown:
