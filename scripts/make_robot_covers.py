@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from cdmp.robots import model
-from cdmp.robots.robot import COVER_MAX_EDGE, link_covers, link_excess
+from cdmp.robots.robot import COVER_MAX_EDGE, link_covers, link_excess, link_hulls, link_vertices
 
 OUT = Path(__file__).resolve().parents[1] / "src" / "cdmp" / "robots" / "data"
 
@@ -20,9 +20,10 @@ def main(names):
     for name in names:
         spec = model.BUILTIN[name]
         m, _ = model.compile_model(spec["file"](), spec["fixed_joints"])
-        chain, _, _ = model.chain_from_model(m)
-        covers = link_covers(m, chain)
-        excess = link_excess(m, chain, covers)
+        chain, _, _ = model.chain_from_model(m, spec["fixed_joints"])
+        vertices = link_vertices(m, chain)
+        covers = link_covers(vertices)
+        excess = link_excess(link_hulls(vertices), covers)
         print(f"{name}: link, spheres, largest excess bound (mm)")
         links = {}
         for link, (centers, radii) in covers.items():

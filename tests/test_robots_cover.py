@@ -14,32 +14,27 @@ from cdmp.robots import cover, load_robot
 from cdmp.robots.model import (
     BUILTIN,
     chain_from_model,
-    collision_geoms,
     compile_model,
-    geom_vertices,
 )
-from cdmp.robots.robot import cover_file
+from cdmp.robots.robot import cover_file, link_vertices
 from cdmp.shapes import NUMPY
 
 MODELS = ["kinova_gen3", "panda"]
 
 
-def link_hulls(name):
+def builtin_link_vertices(name):
+    """The vertices of each link's collision geometry of built-in model ``name``."""
     m, _ = compile_model(BUILTIN[name]["file"](), BUILTIN[name]["fixed_joints"])
     chain, _, _ = chain_from_model(m)
-    geoms = collision_geoms(m)
-    return {
-        chain.names[k]: np.vstack([geom_vertices(m, g) for g, b in geoms if b == k])
-        for k in sorted({b for _, b in geoms})
-    }
+    return link_vertices(m, chain)
 
 
 @pytest.mark.parametrize("name", MODELS)
 def test_every_hull_triangle_of_every_link_lies_inside_one_ball_of_the_stored_cover(name):
     data = json.loads(cover_file(name).read_text())
-    hulls = link_hulls(name)
-    assert set(data["links"]) == set(hulls)
-    for link, vertices in hulls.items():
+    links = builtin_link_vertices(name)
+    assert set(data["links"]) == set(links)
+    for link, vertices in links.items():
         hull = cover.hull_mesh(vertices)
         triangles = cover.surface_triangles(hull, data["max_edge"])
         balls = data["links"][link]
@@ -51,7 +46,7 @@ def test_every_hull_triangle_of_every_link_lies_inside_one_ball_of_the_stored_co
 def test_every_hull_vertex_and_random_surface_point_is_inside_the_cover(name):
     data = json.loads(cover_file(name).read_text())
     rng = np.random.default_rng(0)
-    for link, vertices in link_hulls(name).items():
+    for link, vertices in builtin_link_vertices(name).items():
         hull = cover.hull_mesh(vertices)
         w = rng.dirichlet(np.ones(3), size=len(hull.triangles))
         points = np.vstack([hull.vertices, np.einsum("tv,tvi->ti", w, hull.triangles)])

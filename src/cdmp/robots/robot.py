@@ -44,29 +44,34 @@ def link_vertices(m, chain):
     }
 
 
-def link_covers(m, chain, max_edge=COVER_MAX_EDGE):
-    """Generate the cover of every link with collision geometry: ``{link name: (centers, radii)}``
-    (centres in the link's frame)."""
-    return {name: _cover.cover_hull(v, max_edge=max_edge) for name, v in link_vertices(m, chain).items()}
+def link_covers(vertices, max_edge=COVER_MAX_EDGE):
+    """Generate the cover of every link of :func:`link_vertices`: ``{link name: (centers,
+    radii)}`` (centres in the link's frame)."""
+    return {name: _cover.cover_hull(v, max_edge=max_edge) for name, v in vertices.items()}
 
 
-def link_excess(m, chain, covers):
+def link_hulls(vertices):
+    """The convex hull of each link's collision geometry (:func:`link_vertices`): ``{link name:
+    trimesh.Trimesh}``."""
+    return {name: _cover.hull_mesh(v) for name, v in vertices.items()}
+
+
+def link_excess(hulls, covers):
     """Proved bound (m) of how far each link's cover reaches beyond the convex hull of its
-    collision geometry (:func:`cover.excess_bound`): ``{link name: excess}``."""
-    vertices = link_vertices(m, chain)
+    collision geometry (:func:`link_hulls`; :func:`cover.excess_bound`): ``{link name: excess}``."""
     return {
-        link: float(_cover.excess_bound(_cover.hull_mesh(vertices[link]), centers, radii).max())
+        link: float(_cover.excess_bound(hulls[link], centers, radii).max())
         for link, (centers, radii) in covers.items()
     }
 
 
-def covers_contain(vertices, covers, max_edge=COVER_MAX_EDGE):
+def covers_contain(hulls, covers, max_edge=COVER_MAX_EDGE):
     """Whether ``covers`` (``{link name: (centers, radii)}``) meet the criterion of
-    :mod:`cdmp.robots.cover` for the links' collision geometry ``vertices`` (:func:`link_vertices`):
-    the same links, and every triangle of each hull's subdivided surface inside one ball."""
-    return list(covers) == list(vertices) and all(
-        np.all(_cover.covering_ball(_cover.surface_triangles(_cover.hull_mesh(v), max_edge), *covers[n]) >= 0)
-        for n, v in vertices.items()
+    :mod:`cdmp.robots.cover` for the links' hulls (:func:`link_hulls`): the same links, and every
+    triangle of each hull's subdivided surface inside one ball."""
+    return list(covers) == list(hulls) and all(
+        np.all(_cover.covering_ball(_cover.surface_triangles(hull, max_edge), *covers[n]) >= 0)
+        for n, hull in hulls.items()
     )
 
 
@@ -250,6 +255,7 @@ def _generated_covers(path, mtime, fixed_joints):
     m, _ = _model.compile_model(path, fixed_joints)
     chain, _, _ = _model.chain_from_model(m, fixed_joints)
     vertices = link_vertices(m, chain)
+    hulls = link_hulls(vertices)  # for the criterion and the excess alike
     names = list(vertices)
     key = repr((names, COVER_MAX_EDGE)).encode() + b"".join(v.tobytes() for v in vertices.values())
 
@@ -257,16 +263,16 @@ def _generated_covers(path, mtime, fixed_joints):
         return {n: (rows[rows[:, 0] == i, 1:4], rows[rows[:, 0] == i, 4]) for i, n in enumerate(names)}
 
     def generate():
-        covers = link_covers(m, chain)
+        covers = link_covers(vertices)
         return np.vstack(
             [np.column_stack([np.full(len(r), i), c, r]) for i, (c, r) in enumerate(covers.values())]
         )
 
     def valid(rows):
-        return rows.ndim == 2 and rows.shape[1] == 5 and covers_contain(vertices, unpacked(rows))
+        return rows.ndim == 2 and rows.shape[1] == 5 and covers_contain(hulls, unpacked(rows))
 
     covers = unpacked(_cache.cached(key, generate, code=("robots/cover.py",), valid=valid))
-    return covers, link_excess(m, chain, covers)
+    return covers, link_excess(hulls, covers)
 
 
 def _stored_cover_name(path):
