@@ -105,8 +105,15 @@ an ellipsoid), loaded by path (``robot: {mjcf: ...}``): cdmp generates its cover
 speed bounds from the file, as for any user's model."""
 
 
-def _round7_spec():
-    return mujoco.MjSpec.from_file(str(ROUND7)), set()
+ROUND_JOINTS = [f"j{i}" for i in range(1, 8)]
+"""The joints of round7, gripper7 and the random arms, in order."""
+ROUND_HOME = [0.0, 0.6, 0.0, 1.2, 0.0, 0.8, 0.0]
+"""round7's and gripper7's home pose: the arm leant forward, the tip pointing down."""
+
+
+def _file_spec(path):
+    """The spec maker of a model file read as it is, without disabled self pairs."""
+    return lambda: (mujoco.MjSpec.from_file(str(path)), set())
 
 
 GRIPPER7 = ROUND7.with_name("gripper7.xml")
@@ -141,17 +148,17 @@ ARMS = {
         "home": [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
     },
     "round7": {
-        "spec": _round7_spec,
-        "joints": [f"j{i}" for i in range(1, 8)],
+        "spec": _file_spec(ROUND7),
+        "joints": ROUND_JOINTS,
         "flange": "flange",
-        "home": [0.0, 0.6, 0.0, 1.2, 0.0, 0.8, 0.0],
+        "home": ROUND_HOME,
         "robot": {"mjcf": str(ROUND7)},
     },
     "gripper7": {
         "spec": _gripper7_spec,
-        "joints": [f"j{i}" for i in range(1, 8)],
+        "joints": ROUND_JOINTS,
         "flange": "hand",
-        "home": [0.0, 0.6, 0.0, 1.2, 0.0, 0.8, 0.0],
+        "home": ROUND_HOME,
         "robot": {"mjcf": str(GRIPPER7), "fixed_joints": list(GRIPPER7_HELD)},
     },
 }
@@ -202,8 +209,8 @@ def add_random_arms(k, seed, folder):
         path = (folder / f"{name}-seed{seed}.xml").resolve()
         path.write_text(text)
         ARMS[name] = {
-            "spec": lambda path=path: (mujoco.MjSpec.from_file(str(path)), set()),
-            "joints": [f"j{i}" for i in range(1, 8)],
+            "spec": _file_spec(path),
+            "joints": ROUND_JOINTS,
             "flange": "tip",
             "home": home,
             "robot": {"mjcf": str(path), "flange": "tip"},
