@@ -76,6 +76,13 @@ def scene(kind, rng):
     def on_path(f, off=0.0):  # a point at fraction f of the reach, within off of the path
         return [float(f * length), float(u(-off, off)), float(u(-off, off))]
 
+    def crossing():  # a centre and a velocity that take a shape across the path sideways
+        speed = u(0.1, 0.6) / duration
+        t_cross = u(0.3, 0.7) * duration
+        c = on_path(u(0.3, 0.7))
+        c[1] = float(speed * t_cross)
+        return c, [0.0, float(-speed), 0.0]
+
     noise = None
     if kind == "wall":  # a thin wall across the path, its top below the demonstrated lift or above
         top = u(0.01, 0.07)
@@ -118,17 +125,9 @@ def scene(kind, rng):
             {"type": "sphere", "center": on_path(u(0.3, 0.7), 0.01), "radius": float(u(0.01, 0.03))}
         ]
     elif kind == "moving":  # a ball crossing the path sideways
-        speed = u(0.1, 0.6) / duration
-        t_cross = u(0.3, 0.7) * duration
-        c = on_path(u(0.3, 0.7))
-        c[1] = float(speed * t_cross)
+        c, velocity = crossing()
         spec["safe_set"]["avoid"] = [
-            {
-                "type": "sphere",
-                "center": c,
-                "radius": float(u(0.03, 0.07)),
-                "velocity": [0.0, float(-speed), 0.0],
-            }
+            {"type": "sphere", "center": c, "radius": float(u(0.03, 0.07)), "velocity": velocity}
         ]
     elif kind == "limits":  # a ball on the path and a speed (or acceleration) limit near the nominal peak
         spec["safe_set"]["avoid"] = [
@@ -173,17 +172,14 @@ def scene(kind, rng):
                 }
             ]
     elif kind == "moving solid":  # a box, capsule or cylinder crossing the path sideways
-        speed = u(0.1, 0.6) / duration
-        t_cross = u(0.3, 0.7) * duration
-        c = on_path(u(0.3, 0.7))
-        c[1] = float(speed * t_cross)
+        c, velocity = crossing()
         solid = str(rng.choice(["box", "capsule", "cylinder"]))
         shape = (
             {"type": "box", "center": c, "half_extents": _floats(u(0.01, 0.05, 3))}
             if solid == "box"
             else _solid(solid, c, rng)
         )
-        spec["safe_set"]["avoid"] = [dict(shape, velocity=[0.0, float(-speed), 0.0])]
+        spec["safe_set"]["avoid"] = [dict(shape, velocity=velocity)]
     elif kind == "noisy":  # a demonstration with sensor noise, a ball on its path
         noise = (rng, u(0.0005, 0.002))
         spec["safe_set"]["avoid"] = [
