@@ -122,6 +122,31 @@ def reference_motion(dmp, t_eval, yd0=None, rtol=1e-11):
     return sol.y[:d].T + dmp.goal, sol.y[d:].T / dmp.tau
 
 
+def write_joint_scene(folder, scenario, T, Q, header=None):
+    """``scene.yaml`` in ``folder`` holding ``scenario``, and its demonstration ``joints.csv``:
+    ``t`` then the columns of ``Q`` (n, k) under ``header`` (default ``q1, q2, ...``). Returns the
+    scene's path."""
+    import yaml
+
+    header = [f"q{j + 1}" for j in range(Q.shape[1])] if header is None else list(header)
+    np.savetxt(
+        folder / "joints.csv",
+        np.column_stack([T, Q]),
+        delimiter=",",
+        header=",".join(["t", *header]),
+        comments="",
+    )
+    path = folder / "scene.yaml"
+    path.write_text(yaml.safe_dump(scenario))
+    return path
+
+
+def nominal_min_h(problem, samples_per_tau=1000):
+    """The smallest ``h`` of the problem's nominal motion over its horizon."""
+    t, y = problem.dmp.rollout(problem.t_end, samples_per_tau)[:2]
+    return float(problem.safe_set.h(y, t).min())
+
+
 @pytest.fixture
 def demo_2d():
     """2-D demonstration (T (201,), Y (201, 2)) from (0, 0) to (1, 0) lifted by 0.3, 1 s long."""

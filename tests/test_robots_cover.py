@@ -219,27 +219,24 @@ def test_a_geom_that_cannot_be_covered_is_refused_naming_it(tmp_path):
 def test_an_arm_of_round_geoms_is_planned_clear_of_an_obstacle_on_its_real_geoms(tmp_path):
     """``cdmp solve`` on the round arm: its nominal swing takes its cover into a ball above it, the
     plan is certified, and MuJoCo's distances between its own geoms and the ball stay positive."""
-    import yaml
-    from conftest import min_jerk_demo
+    from conftest import min_jerk_demo, nominal_min_h, write_joint_scene
 
     from cdmp.cli import main
     from cdmp.robots.mujoco_check import check_motion
     from cdmp.scenario import load_scenario
 
     (tmp_path / "round.xml").write_text(ROUND_MJCF)
-    T, Q = min_jerk_demo(np.array([-0.5, 0.3]), np.array([0.5, 0.3]), duration=1.0)
-    np.savetxt(tmp_path / "joints.csv", np.column_stack([T, Q]), delimiter=",", header="t,q1,q2", comments="")
     ball = {"type": "sphere", "center": [0.0, 0.0, 0.85], "radius": 0.05}
     scenario = {
         "robot": {"mjcf": "round.xml"},
         "demonstration": {"file": "joints.csv"},
         "safe_set": {"avoid": [ball]},
     }
-    (tmp_path / "scene.yaml").write_text(yaml.safe_dump(scenario))
-    loaded = load_scenario(tmp_path / "scene.yaml")
-    t0, q0 = loaded.problem.dmp.rollout(loaded.problem.t_end, 1000)[:2]
-    assert loaded.problem.safe_set.h(q0, t0).min() < 0
-    assert main(["solve", str(tmp_path / "scene.yaml"), "--out", str(tmp_path / "r.json")]) == 0
+    T, Q = min_jerk_demo(np.array([-0.5, 0.3]), np.array([0.5, 0.3]), duration=1.0)
+    path = write_joint_scene(tmp_path, scenario, T, Q)
+    loaded = load_scenario(path)
+    assert nominal_min_h(loaded.problem) < 0
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 0
     out = json.loads((tmp_path / "r.json").read_text())
     assert out["certified"]
     t, q = np.array(out["trajectory"]["t"]), np.array(out["trajectory"]["y"])

@@ -273,26 +273,23 @@ def test_the_gripper_arm_is_planned_past_a_ball_with_its_fingers_held_and_checke
     joints at their reference positions in the file's model, finds the fingers clear too."""
     import json
 
-    import yaml
-    from conftest import min_jerk_demo
+    from conftest import min_jerk_demo, nominal_min_h, write_joint_scene
 
     from cdmp.cli import main
     from cdmp.scenario import load_scenario
 
     (tmp_path / "gripper.xml").write_text(GRIPPER_MJCF)
-    T, Q = min_jerk_demo(np.array([-0.6]), np.array([0.6]), duration=1.0)
-    np.savetxt(tmp_path / "j.csv", np.column_stack([T, Q]), delimiter=",", header="t,swing", comments="")
     ball = {"type": "sphere", "center": [0.0, 0.0, 0.55], "radius": 0.03}
     scenario = {
         "robot": {"mjcf": "gripper.xml", "fixed_joints": ["left", "right"]},
-        "demonstration": {"file": "j.csv"},
+        "demonstration": {"file": "joints.csv"},
         "safe_set": {"avoid": [ball]},
     }
-    (tmp_path / "s.yaml").write_text(yaml.safe_dump(scenario))
-    problem = load_scenario(tmp_path / "s.yaml").problem
-    t0, q0 = problem.dmp.rollout(problem.t_end, 1000)[:2]
-    assert problem.safe_set.h(q0, t0).min() < 0.01  # the nominal swing passes the fingers under the ball
-    assert main(["solve", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "r.json")]) == 0
+    T, Q = min_jerk_demo(np.array([-0.6]), np.array([0.6]), duration=1.0)
+    path = write_joint_scene(tmp_path, scenario, T, Q, header=["swing"])
+    # the nominal swing passes the fingers under the ball
+    assert nominal_min_h(load_scenario(path).problem) < 0.01
+    assert main(["solve", str(path), "--out", str(tmp_path / "r.json")]) == 0
     out = json.loads((tmp_path / "r.json").read_text())
     assert out["certified"] and out["robot"]["fixed_joints"] == ["left", "right"]
     check = out["mujoco_check"]

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import min_jerk_demo
+from conftest import min_jerk_demo, nominal_min_h, write_joint_scene
 from toy_robot import toy_arm
 
 import cdmp
@@ -63,11 +63,7 @@ def toy_models(monkeypatch):
 
 def write(tmp_path, scenario, start=(-1.0, -0.3, 0.8), goal=(1.0, -0.3, 0.8), duration=1.0):
     T, Q = min_jerk_demo(np.asarray(start), np.asarray(goal), duration=duration)
-    header = "t," + ",".join(f"q{j + 1}" for j in range(Q.shape[1]))
-    np.savetxt(tmp_path / "joints.csv", np.column_stack([T, Q]), delimiter=",", header=header, comments="")
-    path = tmp_path / "scene.yaml"
-    path.write_text(yaml.safe_dump(scenario))
-    return path
+    return write_joint_scene(tmp_path, scenario, T, Q)
 
 
 def refused(tmp_path, scenario, **demo):
@@ -297,8 +293,7 @@ def test_the_gen3_reaches_past_a_box_certified_and_clear_of_it_on_its_real_meshe
         and out["robot"]["lipschitz"] > 1
     )
     scenario = load_scenario(path)
-    t0, q0 = scenario.problem.dmp.rollout(scenario.problem.t_end, 1000)[:2]
-    assert scenario.problem.safe_set.h(q0, t0).min() < 0  # the nominal swing hits the box's cover
+    assert nominal_min_h(scenario.problem) < 0  # the nominal swing hits the box's cover
     t, q = np.array(out["trajectory"]["t"]), np.array(out["trajectory"]["y"])
     report = check_motion(scenario.robot, t, q, scenario.problem.safe_set.world.avoid)
     assert report["min_distance"] > 0 and report["joint_limit_violation"] == 0
@@ -629,11 +624,9 @@ def write_columns(tmp_path, header, order, scenario=SWEEP, extra=0):
     """The SWEEP demonstration's joint columns written in ``order`` under ``header`` (names after
     ``t``), with ``extra`` columns of zeros after them."""
     T, Q = min_jerk_demo(np.array([-1.0, -0.3, 0.8]), np.array([1.0, -0.3, 0.8]), duration=1.0)
-    data = np.column_stack([T, Q[:, order], np.zeros((len(T), extra))])
-    np.savetxt(tmp_path / "joints.csv", data, delimiter=",", header=",".join(["t", *header]), comments="")
-    path = tmp_path / "scene.yaml"
-    path.write_text(yaml.safe_dump(scenario))
-    return path
+    return write_joint_scene(
+        tmp_path, scenario, T, np.column_stack([Q[:, order], np.zeros((len(T), extra))]), header
+    )
 
 
 def test_a_demonstration_whose_header_names_the_joints_is_read_by_name_in_any_order(tmp_path, toy_models):
@@ -676,14 +669,13 @@ def test_a_pandas_recording_with_its_fingers_in_alphabetical_order_drops_the_hel
     T, Q = min_jerk_demo(home, home + 0.3, duration=1.0)
     names = [f"panda_joint{i}" for i in range(1, 8)]
     recorded = ["panda_finger_joint1", "panda_finger_joint2", *names]
-    data = np.column_stack([T, np.full((len(T), 2), 0.04), Q])
-    np.savetxt(tmp_path / "joints.csv", data, delimiter=",", header=",".join(["t", *recorded]), comments="")
-    path = tmp_path / "scene.yaml"
     ball = {"type": "sphere", "center": [0.8, 0.0, 0.2], "radius": 0.05}
     scenario = {
         "robot": {"model": "panda"},
         "demonstration": {"file": "joints.csv"},
         "safe_set": {"avoid": [ball]},
     }
-    path.write_text(yaml.safe_dump(scenario))
+    path = write_joint_scene(
+        tmp_path, scenario, T, np.column_stack([np.full((len(T), 2), 0.04), Q]), recorded
+    )
     np.testing.assert_array_equal(load_scenario(path).demonstration[1], Q)
