@@ -13,25 +13,33 @@ kept) with its build / solve / certify parts, SQP iterations and CPU time, the m
 warm re-plans (four moves of 5 cm, each from the previous solution; wall and CPU time), the slowest one's CPU time (a re-plan whose
 previous solution the SQP cannot repair tries the nominal motion next) and how many certified; with
 ``--collocation`` one collocation plan (n = 50) per scene and the ratio of its total to the exact
-plan's.
+plan's. With ``--generated N``, the same re-plans on scenes nobody has seen instead: N per arm (Gen3
+and Panda) from the robot audit's generator (``bench_robot_suite.py``: boxes, balls, capsules,
+walls, tables, two obstacles, a tool near one; ``--seed``), each planned, planned twice more (the
+second plan compiles the terms) and re-planned after its first obstacle moves 5 cm each way, and
+the distribution of those re-plans (median, 90th percentile, worst) per arm.
 
     python benchmarks/bench_arm.py [--repeats N] [--collocation] [--no-compile] [--scenes NAME ...]
+    python benchmarks/bench_arm.py --generated N [--seed S]
 """
 
 import argparse
 import copy
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from conftest import min_jerk_demo
 
 from cdmp import DMP, Problem, SafeSet, solve
 from cdmp._cache import finish_compiling
+from cdmp.errors import FieldError
 from cdmp.joint_safe_set import JointSafeSet
 from cdmp.robots import load_robot
 from cdmp.robots.ik import REST
@@ -85,7 +93,9 @@ def moved(pr, which, offset):
     parts = {"world": safe.world, "tool": safe.tool}
     part = parts[name]
     shape = copy.copy(part.avoid[k])
-    shape.center = shape.center + np.asarray(offset)
+    for point in ("center", "a", "b"):  # a box's or ball's centre, a capsule's or cylinder's ends
+        if hasattr(shape, point):
+            setattr(shape, point, getattr(shape, point) + np.asarray(offset))
     parts[name] = SafeSet(
         avoid=part.avoid[:k] + [shape] + part.avoid[k + 1 :],
         stay_inside=part.stay_inside,
@@ -115,15 +125,86 @@ def cpu_timed(fn):
     return out, time.process_time() - t0
 
 
+GENERATED_KINDS = ("box", "sphere", "capsule", "wall", "table", "two", "tool")
+"""The robot audit's scene kinds with an obstacle to move (``bench_robot_suite.KINDS``)."""
+
+
+def generated(n, seed, folder):
+    """(arm, scene file) of ``n`` generated scenes per arm (Gen3, Panda), written to ``folder``."""
+    import yaml
+    from bench_robot_suite import Generator, _plain
+
+    out = []
+    for a, arm in enumerate(("kinova_gen3", "panda")):
+        generator = Generator(arm, np.random.default_rng([seed, a]))
+        for i in range(n):
+            kind = GENERATED_KINDS[i % len(GENERATED_KINDS)]
+            made = next(filter(None, (generator.scene(kind) for _ in range(10))), None)
+            if made is None:
+                continue
+            spec, t, q = made
+            path = Path(folder) / f"{arm}-{i:03d}.yaml"
+            csv = path.with_suffix(".csv")
+            header = "t," + ",".join(f"q{j}" for j in range(1, 8))
+            np.savetxt(csv, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.9f")
+            path.write_text(yaml.safe_dump(_plain(dict(spec, demonstration={"file": csv.name}))))
+            out.append((arm, kind, path))
+    return out
+
+
+def generated_replans(n, seed):
+    """Print each generated scene's re-plans and, per arm, their distribution."""
+    print("| scene | kind | first plan | re-plan ms (4 moves) | SQP iterations | certified |")
+    print("|---|---|---|---|---|---|", flush=True)
+    times = {}
+    with tempfile.TemporaryDirectory() as folder:
+        for arm, kind, path in generated(n, seed, folder):
+            pr = load_scenario(path).problem
+            planner = Planner(pr)
+            first = planner.solve()
+            if not first.certified:
+                print(f"| {path.stem} | {kind} | {first.status} | - | - | - |", flush=True)
+                continue
+            planner.solve()  # the second plan of its terms starts their compiler
+            finish_compiling()
+            planner.solve()
+            spent, iterations, certified = [], [], 0
+            for m in ACROSS:
+                try:
+                    safe = moved(pr, ("world", 0), m)
+                    t0 = time.perf_counter()
+                    r = planner.solve(safe_set=safe)
+                except FieldError:  # the moved obstacle covers the start pose
+                    continue
+                spent.append(time.perf_counter() - t0)
+                iterations.append(r.solver["iterations"])
+                certified += r.certified
+            times.setdefault(arm, []).extend(spent)
+            ms = ", ".join(f"{1e3 * x:.0f}" for x in spent)
+            print(
+                f"| {path.stem} | {kind} | {1e3 * first.timing['total_s']:.0f} ms | {ms} | {iterations} | "
+                f"{certified} / {len(spent)} |",
+                flush=True,
+            )
+    print("\n| arm | re-plans | median ms | p90 ms | worst ms |\n|---|---|---|---|---|")
+    for arm, x in times.items():
+        x = 1e3 * np.array(x)
+        print(f"| {arm} | {x.size} | {np.median(x):.0f} | {np.percentile(x, 90):.0f} | {x.max():.0f} |")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--collocation", action="store_true", help="also time collocation (n = 50)")
     parser.add_argument("--scenes", nargs="*", help="only the scenes whose names start with these")
     parser.add_argument("--no-compile", action="store_true", help="CasADi's virtual machine only")
+    parser.add_argument("--generated", type=int, default=0, help="re-plans on N generated scenes per arm")
+    parser.add_argument("--seed", type=int, default=0, help="the generated scenes' seed")
     args = parser.parse_args()
     if args.no_compile:
         os.environ["CDMP_COMPILE"] = "0"
+    if args.generated:
+        return generated_replans(args.generated, args.seed)
     head = (
         "| scene | status | min h mm | iterations | first ms | compile s | plan ms (build/solve/certify) | plan CPU ms "
         "| re-plan ms | re-plan CPU ms | worst re-plan CPU ms | re-plans certified |"
