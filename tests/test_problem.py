@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import min_jerk_demo
 
-from cdmp import DMP, FieldError, Limits, Problem, SafeSet, Sphere, ViaPoint
+from cdmp import DMP, FieldError, Limits, Moving, Problem, SafeSet, Sphere, ViaPoint
 
 
 @pytest.fixture(scope="module")
@@ -42,6 +42,19 @@ def test_a_start_or_goal_outside_the_safe_set_is_named(reach):
     with pytest.raises(FieldError) as info:
         Problem(reach.with_task(y0=[0.5, 0.28]), SAFE)
     assert info.value.field == "start"
+
+
+def test_a_goal_that_a_moving_shape_covers_when_the_motion_ends_is_named_with_that_time(reach):
+    # clear of the goal at t = 0 by 0.25, on it at t_end = 3 s
+    safe = SafeSet(avoid=[Moving(Sphere([1.0, 0.3], 0.05), [0.0, -0.1])])
+    with pytest.raises(FieldError) as info:
+        Problem(reach, safe)
+    assert info.value.field == "goal"
+    assert info.value.detail.startswith("[1.0, 0.0] is not in the safe set at t_end = 3 s (h = -0.05")
+    # a static safe set's refusal names no time
+    with pytest.raises(FieldError) as info:
+        Problem(reach.with_task(goal=[0.5, 0.3]), SAFE)
+    assert " at t_end" not in info.value.detail
 
 
 def test_shape_and_safe_set_errors_carry_their_field():

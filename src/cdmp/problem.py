@@ -181,7 +181,11 @@ class Problem:
             raise FieldError("start", f"{self.dmp.y0.tolist()} is not in the safe set (h = {h0:.4g}){more}")
         if hg <= 0:
             more = f"; {why(self.dmp.goal, self.t_end)}" if why else ""
-            raise FieldError("goal", f"{self.dmp.goal.tolist()} is not in the safe set (h = {hg:.4g}){more}")
+            # where shapes move, the goal may be clear now and covered when the motion ends there
+            when = f" at t_end = {self.t_end:.4g} s" if self.safe_set.speed > 0 else ""
+            raise FieldError(
+                "goal", f"{self.dmp.goal.tolist()} is not in the safe set{when} (h = {hg:.4g}){more}"
+            )
         # a start or goal closer than delta to the boundary would make h >= delta unreachable
         # there: the motion starts at y0 and settles at g whatever zeta is
         if self.tighten is None:
