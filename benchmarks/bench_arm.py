@@ -130,25 +130,17 @@ GENERATED_KINDS = ("box", "sphere", "capsule", "wall", "table", "two", "tool")
 
 
 def generated(n, seed, folder):
-    """(arm, scene file) of ``n`` generated scenes per arm (Gen3, Panda), written to ``folder``."""
-    import yaml
-    from bench_robot_suite import Generator, _plain
+    """(arm, kind, scene file) of ``n`` generated scenes per arm (Gen3, Panda), written to ``folder``."""
+    from bench_robot_suite import Generator, write_scene
 
     out = []
     for a, arm in enumerate(("kinova_gen3", "panda")):
         generator = Generator(arm, np.random.default_rng([seed, a]))
         for i in range(n):
             kind = GENERATED_KINDS[i % len(GENERATED_KINDS)]
-            made = next(filter(None, (generator.scene(kind) for _ in range(10))), None)
-            if made is None:
-                continue
-            spec, t, q = made
-            path = Path(folder) / f"{arm}-{i:03d}.yaml"
-            csv = path.with_suffix(".csv")
-            header = "t," + ",".join(f"q{j}" for j in range(1, 8))
-            np.savetxt(csv, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.9f")
-            path.write_text(yaml.safe_dump(_plain(dict(spec, demonstration={"file": csv.name}))))
-            out.append((arm, kind, path))
+            path = write_scene(generator, kind, Path(folder) / f"{arm}-{i:03d}.yaml")
+            if path is not None:
+                out.append((arm, kind, path))
     return out
 
 

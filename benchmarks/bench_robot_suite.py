@@ -954,6 +954,25 @@ def report(rows):
         print(f"| clearance on the real meshes (m; 10th percentile, least) | | {spread(clearance, min)} |")
 
 
+def write_scene(generator, kind, path, tries=10):
+    """Place a scene of ``kind`` (:meth:`Generator.scene`, up to ``tries`` times) and write it to
+    ``path`` (YAML), its demonstration beside it (``<stem>_joints.csv``, or ``<stem>_tool.csv`` for
+    a tool-point path); ``path``, or None if none could be placed."""
+    made = next(filter(None, (generator.scene(kind) for _ in range(tries))), None)
+    if made is None:
+        return None
+    spec, t, q = made
+    joints = q.shape[1] == 7  # else a tool-point path
+    csv = path.with_name(f"{path.stem}_{'joints' if joints else 'tool'}.csv")
+    header = "t," + (",".join(f"q{j}" for j in range(1, 8)) if joints else "x,y,z")
+    np.savetxt(csv, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.9f")
+    demonstration = {**spec.get("demonstration", {}), "file": csv.name}
+    path.write_text(
+        f"# {generator.arm}, {kind}\n" + yaml.safe_dump(_plain(dict(spec, demonstration=demonstration)))
+    )
+    return path
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=20, help="scenes per robot (default 20)")
@@ -990,20 +1009,10 @@ def main():
         generator = Generator(arm, np.random.default_rng([args.seed, a]))
         for i in range(args.n):
             kind = kinds[i % len(kinds)]
-            made = next(filter(None, (generator.scene(kind) for _ in range(10))), None)
-            if made is None:
+            path = write_scene(generator, kind, folder / f"{i:03d}.yaml")
+            if path is None:
                 print(f"{arm} {i:03d} {kind}: no scene could be placed", file=sys.stderr)
                 continue
-            spec, t, q = made
-            path = folder / f"{i:03d}.yaml"
-            joints = q.shape[1] == 7  # else a tool-point path
-            csv = path.with_name(f"{i:03d}_{'joints' if joints else 'tool'}.csv")
-            header = "t," + (",".join(f"q{j}" for j in range(1, 8)) if joints else "x,y,z")
-            np.savetxt(csv, np.column_stack([t, q]), delimiter=",", header=header, comments="", fmt="%.9f")
-            demonstration = {**spec.get("demonstration", {}), "file": csv.name}
-            path.write_text(
-                f"# {arm}, {kind}\n" + yaml.safe_dump(_plain(dict(spec, demonstration=demonstration)))
-            )
             for method in methods:
                 row = run_scene(arm, kind, path, method)
                 rows.append(row)
