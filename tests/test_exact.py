@@ -664,10 +664,12 @@ def test_screened_dense_checks_find_the_points_and_values_of_h_evaluated_everywh
         np.testing.assert_array_equal(screened < 0, everywhere < 0)
         np.testing.assert_array_equal(screened[screened < 0], everywhere[everywhere < 0])
         assert violated_points(screened, per_run=8) == violated_points(everywhere, per_run=8)
-    # and the nominal check reads h exactly below 2 delta, for the detours and `blocked`
-    low = nominal[1] < 2 * problem.delta
-    np.testing.assert_array_equal(task.nominal_check[1][low], nominal[1][low])
-    assert np.all(task.nominal_check[1][~low] >= 2 * problem.delta)
+    # the nominal check reads h exactly below delta / 2, for the seeds and the order of starts,
+    # and the detours' h exactly below 2 delta; `blocked` is that of h evaluated everywhere
+    for h_screened, level in ((task.nominal_check[1], 0.5), (task.nominal_h, 2.0)):
+        low = nominal[1] < level * problem.delta
+        np.testing.assert_array_equal(h_screened[low], nominal[1][low])
+        assert np.all(h_screened[~low] >= level * problem.delta)
     assert task.blocked == path_is_blocked(problem, planner.R, task.nominal, nominal[1])
 
 

@@ -114,10 +114,22 @@ class Task:
 
     @cached_property
     def nominal_check(self):
-        """:meth:`margins` of the nominal motion, and its ``h``; shapes (n,). ``h`` is exact
-        wherever it is below ``2 delta``: the detours and :attr:`blocked` look at the stretch the
-        nominal motion spends there (:func:`~cdmp.solvers.shared.path_is_blocked`)."""
-        return self.margins(np.zeros_like(self.problem.dmp.weights), level=2 * self.problem.delta)
+        """:meth:`margins` of the nominal motion, and its ``h`` (exact below ``delta / 2``);
+        shapes (n,). Found once: the order of starts and the seeds read it."""
+        return self.margins(np.zeros_like(self.problem.dmp.weights), level=0.5 * self.problem.delta)
+
+    @cached_property
+    def nominal_h(self):
+        """``h`` of the nominal motion, exact wherever it is below ``2 delta``; shape (n,): the
+        detours look at the stretch the nominal motion spends there
+        (:func:`~cdmp.solvers.shared.initial_guesses`). Screened again at that level only when
+        they are made: an arm's re-plan usually starts from the previous solution, and the higher
+        level evaluates its ``h`` at more of the grid (a Gen3 wall 23 against 9 ms CPU). A safe
+        set that is not screened (:func:`~cdmp.screen.first_stride`) has it exactly in
+        :attr:`nominal_check` already."""
+        if first_stride(self.problem.safe_set) == 1:
+            return self.nominal_check[1]
+        return self.margins(np.zeros_like(self.problem.dmp.weights), level=2 * self.problem.delta)[1]
 
     @property
     def nominal_margins(self):
@@ -131,8 +143,14 @@ class Task:
 
     @cached_property
     def blocked(self):
-        """Whether an obstacle blocks the nominal path (:func:`~cdmp.solvers.path_is_blocked`)."""
-        return path_is_blocked(self.problem, self.R, self.nominal, self.nominal_check[1])
+        """Whether an obstacle blocks the nominal path (:func:`~cdmp.solvers.path_is_blocked`).
+        It reads ``h`` where the nominal motion is the most violated: where that is below ``delta
+        / 2``, :attr:`nominal_check` has it exactly (every other sample is above it, exactly or as
+        a bound), else :attr:`nominal_h`."""
+        h = self.nominal_check[1]
+        if not h.min() < 0.5 * self.problem.delta:
+            h = self.nominal_h
+        return path_is_blocked(self.problem, self.R, self.nominal, h)
 
     def margins(self, Z, level=None):
         """Dense check of the motion with weights ``w - Z``: for each grid time, the smallest
@@ -142,8 +160,8 @@ class Task:
         ``h`` is screened (:func:`~cdmp.screen.screen`): exact wherever it is below ``level``
         (default ``delta / 2``, where its margin is negative), a lower bound of at least
         ``level`` elsewhere. So are the margins of ``h``: the violated points and their values
-        are those of ``h`` evaluated everywhere. The nominal motion's are :attr:`nominal_check`
-        (exact below ``2 delta``, so below ``delta / 2`` too), found once."""
+        are those of ``h`` evaluated everywhere. The nominal motion's are :attr:`nominal_check`,
+        found once."""
         if level is None and not np.any(Z):
             return self.nominal_check
         pr, R = self.problem, self.R

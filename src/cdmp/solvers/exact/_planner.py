@@ -257,9 +257,12 @@ class Planner:
             if self._nominal_first(task, previous.zeta):
                 first, nominal = nominal + first, []
 
+        def nominal_detours():  # their h (Task.nominal_h) found when the first is asked for
+            yield from self._detours(task, task.nominal, task.nominal_h)
+
         def fresh():
             detours_first = not _in_joint_space(task.problem) and task.blocked  # an arm never asks
-            detours = self._detours(task, task.nominal, task.nominal_check[1])
+            detours = nominal_detours()
             inside = self._inside_first(task)
             order = (detours, nominal, inside) if detours_first else (nominal, inside, detours)
             yield from itertools.chain(*order)
