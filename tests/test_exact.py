@@ -273,6 +273,21 @@ def test_replanning_reuses_the_structure_and_warm_starts(line3d):
         planner.solve(safe_set=SafeSet(avoid=[Box([0.5, 0, 0], [0.1, 0.1, 0.1])]))
 
 
+def test_a_task_solved_again_starts_at_its_solution_with_its_multipliers(line3d):
+    # the previous run's per-axis bounds imposed again in their order and its multipliers fitted
+    # to the NLP's rows: the solution is then a KKT point at once. Without them SQP took a step
+    # from it (here 25 iterations; a Gen3 re-plan stalled there and ended relaxed after 1.0 s)
+    limits = Limits(max_speed=[1.6, 0.5, 0.5], max_acceleration=[12.0, 6.0, 6.0])
+    planner = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)]), limits=limits))
+    first = planner.solve()
+    rows = list(planner._nlps.rows)
+    assert first.certified and first.solver["iterations"] > 0 and rows
+    again = planner.solve()
+    assert again.solver["start_used"] == "previous / sqpmethod" and again.solver["iterations"] == 0
+    assert list(planner._nlps.rows)[: len(rows)] == rows
+    np.testing.assert_array_equal(again.zeta, first.zeta)
+
+
 def test_replanning_starts_from_the_nominal_motion_when_it_is_the_better_start():
     # fidelity.yaml's ball beside the path: 5 cm higher, the goal's nominal motion only grazes it.
     # From the previous solution the SQP found a perturbation 45x larger than from the nominal

@@ -223,14 +223,16 @@ def _spread(lo, hi, n):
 @dataclass
 class Run:
     """Where one start's exchange loop ended: ``zeta`` (n_basis, d), the multipliers of its last
-    NLP solve (or ``None``), how it ended, the iterations spent and its constraint points (sorted
-    grid indices)."""
+    NLP solve (or ``None``), how it ended, the iterations spent, its constraint points (sorted
+    grid indices) and the per-axis bounds imposed at its end (keys of ``NLPs.rows``, in the order
+    imposed: the order of their multipliers in ``lam``)."""
 
     zeta: np.ndarray
     lam: np.ndarray | None
     status: SolverStatus
     iterations: int
     points: list
+    rows: tuple = ()
 
 
 class ExchangeLoop:
@@ -267,7 +269,11 @@ class ExchangeLoop:
         Run
         """
         pr = task.problem
-        self.nlps.reset_limits()
+        # a warm start imposes its run's bounds again in their order, so that its multipliers
+        # line up: re-imposed in another order, the multipliers of the Gen3's 988 rows at a
+        # solution made SQP's line searches fail from that very solution (a re-plan of 1.0 s,
+        # only at 2 gamma, instead of none)
+        self.nlps.reset_limits(() if warm is None else warm.rows)
         active = set(task.coarse.tolist()) | seeds
         if np.any(Z0) and warm is None:  # the guess's own violations; a warm start brings its points
             active.update(violated_points(task.margins(Z0)[0], per_run=0))
@@ -299,7 +305,7 @@ class ExchangeLoop:
                         f"converged only with the barrier rate relaxed "
                         f"to {factor} x gamma = {factor * pr.gamma:.4g}",
                     )
-        return Run(Z, lam, status, iters, sorted(active))
+        return Run(Z, lam, status, iters, sorted(active), tuple(self.nlps.rows))
 
     def _exchange(self, task, Z, lam, active, gamma, solver, budget):
         """Solve, check densely, add the worst violated points, re-solve warm (updates ``active``)

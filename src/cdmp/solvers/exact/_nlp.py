@@ -390,9 +390,10 @@ class NLPs:
             self.use(self.capacity)
         return grown
 
-    def reset_limits(self):
-        """Impose no per-axis bound (a new start chooses its own)."""
-        self.rows = {}
+    def reset_limits(self, keys=()):
+        """Impose the per-axis bounds ``keys`` only (keys of :attr:`rows`, in that order; none:
+        a new start chooses its own)."""
+        self.rows = dict.fromkeys(keys)
 
     def impose_limits(self, task, idx, Z, reach=LIMIT_REACH):
         """Impose the per-axis bounds at the grid indices ``idx`` whose margin
@@ -412,6 +413,21 @@ class NLPs:
                     )
                 )
         return len(self.rows) > before
+
+    def _fit_rows(self, lam, n_g):
+        """The multipliers ``lam`` of a solve at the same points, the NLP in use having ``n_g``
+        constraints: the same but for the per-axis rows, the first of which are the rows of
+        ``lam`` (bounds imposed since then start at zero). Their count rounds up to the NLP's
+        (:func:`capacity`), so a bound more or less often changes it: a Gen3 re-plan from its
+        previous solution then started SQP without multipliers, whose first step from that very
+        solution no line search could shorten to a decrease (1.0 s at 2 gamma instead of 0
+        iterations)."""
+        head = n_g - self.row_capacity  # the points' and the targets' constraints
+        out = np.zeros(n_g)
+        out[:head] = lam[:head]
+        rows = lam[head : head + self.row_capacity]
+        out[head : head + rows.size] = rows
+        return out
 
     def _row_data(self, task, keys=None):
         """The per-axis bounds ``keys`` (default: every one imposed, padded to ``row_capacity``
@@ -492,7 +508,9 @@ class NLPs:
 
     def solve(self, task, active, Z0, lam0, gamma, name):
         """Solve at the constraint points ``active`` from ``Z0`` (n_basis, d) and, if they fit,
-        the multipliers ``lam0``, with NLP solver ``name``.
+        the multipliers ``lam0``, with NLP solver ``name``. ``lam0`` comes from a solve at the
+        same points, whose per-axis bounds were the first of those imposed now
+        (:meth:`impose_limits` appends, :meth:`reset_limits` restores a run's in their order).
 
         Returns
         -------
@@ -520,9 +538,9 @@ class NLPs:
             "lbx": -bound,
             "ubx": bound,
         }
-        warm = lam0 is not None and len(lam0) == len(lbg)
+        warm = lam0 is not None
         if warm:
-            args["lam_g0"] = lam0
+            args["lam_g0"] = self._fit_rows(lam0, len(lbg))
         solver = self.solver(name, warm and bool(NLP_SOLVERS[name][2]))
         oracle.start(self.deadline, NLP_SOLVERS[name][1].get("max_iter_ls", np.inf))
         sol = solver(**args)
