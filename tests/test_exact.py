@@ -20,7 +20,7 @@ from cdmp.scenario import load_scenario
 from cdmp.solvers import Outcome
 from cdmp.solvers.exact import Planner, _exchange
 from cdmp.solvers.exact._exchange import Task, violated_points
-from cdmp.solvers.exact._nlp import LIMIT_REACH, LIMIT_WINDOW, axis_bounds, capacity
+from cdmp.solvers.exact._nlp import capacity
 from cdmp.solvers.exact._planner import FALLBACK_STARTS
 from cdmp.solvers.shared import path_is_blocked
 
@@ -373,33 +373,6 @@ def test_the_nlp_imposes_the_per_axis_bounds_of_the_motion_where_they_may_bind(l
     Z = np.random.default_rng(2).normal(scale=50.0, size=Z0.shape)
     rows = nlps.oracle.values(Z.ravel(order="F"))[-nlps.row_capacity :][: len(nlps.rows)]
     assert np.allclose(rows, [margin(key, Z) for key in nlps.rows], rtol=0, atol=1e-12)
-
-
-def test_a_bound_the_motion_meets_is_imposed_once_per_window_and_a_broken_one_wherever_broken(line3d):
-    # over a stretch of consecutive points the rows of one bound are nearly parallel: of those
-    # met, each window of LIMIT_WINDOW samples keeps the nearest binding; the broken ones all stay
-    free = Planner(Problem(line3d, SafeSet(avoid=[Sphere([0.5, 0, 0.04], 0.1)])))
-    peak = np.abs(Task(free.problem, free.R, free.coarse).nominal[1]).max(axis=0)
-    speed = [1.05 * peak[0], 10.0, 0.9 * peak[2]]  # x met near its peak, z (the lift) broken there
-    planner = Planner(Problem(line3d, free.problem.safe_set, limits=Limits(max_speed=speed)))
-    nlps, R = planner._nlps, planner.R
-    task = Task(planner.problem, R, planner.coarse)
-    idx = np.arange(len(R.t))
-    (_, b), v = axis_bounds(planner.problem)[0], task.nominal[1]  # the bounds as the NLP imposes them
-    margins = {(i, 0, j, sign): 1 - sign * v[i, j] / b[j] for i in idx for j in range(3) for sign in (1, -1)}
-    near = {key for key, m in margins.items() if m < LIMIT_REACH}
-    assert nlps.impose_limits(task, idx, np.zeros_like(line3d.weights))
-    rows = set(nlps.rows)
-    broken = {key for key in near if margins[key] < 0}
-    assert broken and rows <= near and broken <= rows
-    met = {key for key in near if margins[key] >= 0}
-    windows = {}
-    for key in met:
-        windows.setdefault((key[2], key[3], key[0] // LIMIT_WINDOW), []).append(key)
-    assert len(windows) < len(met)  # windows hold several points each
-    for keys in windows.values():
-        imposed = [key for key in keys if key in rows]
-        assert imposed == [min(keys, key=margins.get)]
 
 
 def test_bounds_that_come_near_ask_for_another_solve_only_if_the_motion_breaks_them(line3d):

@@ -42,14 +42,6 @@ LIMIT_REACH = 0.5
 imposed at a constraint point (:class:`NLPs`): the bounds are linear in ``zeta``, and on a Gen3
 wall hop 28 of the 30 constraints of every point were such bounds, most of them far from binding,
 and each one a row of every QP."""
-LIMIT_WINDOW = 30
-"""Grid samples per window in which a per-axis bound that the motion meets (a margin of at least
-0) is imposed at one constraint point at most, the one where it is nearest binding
-(:meth:`NLPs.impose_limits`); a broken bound is imposed at every point where it is broken. Where a
-motion rides a data-sheet limit over a stretch, the rows of nearby points are nearly parallel: a
-Gen3 plan past a table had 2228 rows, 916 of them within 2 % of their bound and 101 with a nonzero
-multiplier, and every row is a row of every QP (DAQP's time grows with them). A solution that
-breaks a bound between the rows gets the row where it breaks it (:meth:`NLPs.widen`)."""
 TERM_STRIDE = 10
 """Grid times between the samples on which :class:`NLPs` looks for terms coming near: the reach
 is wide, and the dense check of every time takes every term anyway."""
@@ -405,38 +397,19 @@ class NLPs:
 
     def impose_limits(self, task, idx, Z, reach=LIMIT_REACH):
         """Impose the per-axis bounds at the grid indices ``idx`` whose margin
-        (:func:`axis_margins`) along the motion with weights ``w - Z`` is below ``reach``: each
-        one broken there, and of those met, in each window of :data:`LIMIT_WINDOW` grid samples
-        that has no row of that bound, axis and sign yet, the nearest binding one. Whether any
-        was not imposed yet. A bound far from binding cannot be active at the solution of the
-        NLP, and :meth:`widen` adds those that its solution brings near."""
+        (:func:`axis_margins`) along the motion with weights ``w - Z`` is below ``reach``; whether
+        any was not imposed yet. A bound far from binding cannot be active at the solution of
+        the NLP, and :meth:`widen` adds those that its solution brings near."""
         idx, before = np.asarray(idx, dtype=int), len(self.rows)
         R = task.R
-        taken = {(k, j, sign, i // LIMIT_WINDOW) for i, k, j, sign in self.rows}
         for k, (order, b) in enumerate(self._axis_bounds):
             S = (R.dPhi, R.ddPhi)[order - 1]
             vec = task.nominal[order][idx] - S[idx] @ Z
             for sign in (1, -1):
-                m = axis_margins(vec, b, sign)
-                points, axes = np.nonzero(m < reach)
-                margins, at = m[points, axes], idx[points]
-                broken = margins < 0
-                # the met ones by axis and window, nearest binding first: each group's first
-                met = np.flatnonzero(~broken)
-                window = at[met] // LIMIT_WINDOW
-                met = met[np.lexsort((margins[met], window, axes[met]))]
-                key = np.stack([axes[met], at[met] // LIMIT_WINDOW])
-                first = np.ones(met.size, dtype=bool)
-                first[1:] = np.any(key[:, 1:] != key[:, :-1], axis=0)
-                chosen = [
-                    c
-                    for c, j, w in zip(met[first].tolist(), *key[:, first].tolist())
-                    if (k, j, sign, w) not in taken
-                ]
-                keep = np.sort(np.concatenate([np.flatnonzero(broken), np.array(chosen, dtype=int)]))
+                points, axes = np.nonzero(axis_margins(vec, b, sign) < reach)
                 self.rows.update(
                     dict.fromkeys(
-                        zip(at[keep].tolist(), [k] * keep.size, axes[keep].tolist(), [sign] * keep.size)
+                        zip(idx[points].tolist(), [k] * len(axes), axes.tolist(), [sign] * len(axes))
                     )
                 )
         return len(self.rows) > before
