@@ -507,10 +507,11 @@ class NLPs:
         )
 
     def solve(self, task, active, Z0, lam0, gamma, name):
-        """Solve at the constraint points ``active`` from ``Z0`` (n_basis, d) and, if they fit,
-        the multipliers ``lam0``, with NLP solver ``name``. ``lam0`` comes from a solve at the
-        same points, whose per-axis bounds were the first of those imposed now
-        (:meth:`impose_limits` appends, :meth:`reset_limits` restores a run's in their order).
+        """Solve at the constraint points ``active`` from ``Z0`` (n_basis, d) and the multipliers
+        ``lam0`` (or none), with NLP solver ``name``. ``lam0`` comes from a solve at the same
+        points, whose per-axis bounds were the first of those imposed now (:meth:`impose_limits`
+        appends, :meth:`reset_limits` restores a run's in their order), and is fitted to the
+        rows of the NLP in use (:meth:`_fit_rows`).
 
         Returns
         -------
