@@ -2,6 +2,7 @@
 what one process computes the next reads back unchanged, a broken or unwritable cache is passed
 by, an empty CDMP_CACHE turns it off."""
 
+import os
 import shutil
 import time
 
@@ -232,3 +233,28 @@ def test_one_compiler_runs_at_a_time(compiling):
     assert len(disk._COMPILING) == 1 and disk.finish_compiling(timeout=120)
     compile_wave(b"two")  # the first is done
     assert disk.finish_compiling(timeout=120) and disk.compiled(b"two", NAMES, ("shapes.py",)) is not None
+
+
+@needs_compiler
+def test_nothing_is_compiled_while_another_process_compiles_unless_its_lock_is_stale(compiling):
+    path = disk._library(b"key", ("shapes.py",))
+    path.parent.mkdir(parents=True)
+    lock = path.parent / disk.COMPILER_LOCK
+    lock.touch()  # another process's compiler at work
+    compile_wave()
+    assert not disk._COMPILING
+    old = time.time() - disk.STALE_LOCK - 1
+    os.utime(lock, (old, old))  # a compiler that died long ago
+    compile_wave()
+    assert disk._COMPILING and disk.finish_compiling(timeout=120)
+    assert disk.compiled(b"key", NAMES, ("shapes.py",)) is not None and not lock.exists()
+
+
+def test_planned_before_says_whether_an_earlier_plan_asked_and_needs_a_compiler(compiling, monkeypatch):
+    assert not disk.planned_before(b"key", ("shapes.py",))
+    assert disk.planned_before(b"key", ("shapes.py",))
+    assert not disk.planned_before(b"key", ("safe_set.py",))  # other modules: another mark
+    monkeypatch.setenv("CDMP_COMPILE", "0")
+    assert not disk.planned_before(b"other", ("shapes.py",)) and not disk.planned_before(
+        b"other", ("shapes.py",)
+    )

@@ -640,10 +640,33 @@ def test_an_arm_planner_takes_its_compiled_point_functions_once_done_and_solves_
     (plain, slow), (fast, quick) = three_plans("0"), three_plans("1")
     assert fast._nlps._terms.native and not plain._nlps._terms.native and slow.certified
     assert np.array_equal(slow.zeta, quick.zeta)
-    disk = fresh_compiling("1")  # a new process, the library on disk
+    fresh_compiling("1")  # a new process, the library on disk
     again = Planner(problem)
     again.solve(warm=False)
-    assert again._nlps._terms.native and not disk._COMPILING
+    assert again._nlps._terms.native
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_an_arm_term_set_planned_again_by_a_later_process_is_compiled(fresh_compiling):
+    """Each ``cdmp solve`` is a new process with one plan: a later process that plans with a term
+    set an earlier one used has it compiled (one compiler at a time), until the processes plan
+    on compiled functions only, and find the same perturbation to the last bit; the first
+    process compiles nothing."""
+    problem = arm_problem()
+    disk = fresh_compiling("1")
+    first = Planner(problem).solve(warm=False)
+    assert first.certified and not disk._COMPILING  # one plan in all
+    compilers = 0
+    for _ in range(4):
+        disk = fresh_compiling("1")  # a later process, the same cache folder
+        planner = Planner(problem)
+        result = planner.solve(warm=False)
+        assert np.array_equal(result.zeta, first.zeta)
+        if not disk._COMPILING:
+            break
+        compilers += 1
+        assert disk.finish_compiling(timeout=120)
+    assert compilers >= 1 and planner._nlps._terms.native and not disk._COMPILING
 
 
 def test_a_point_planner_never_compiles(line3d, fresh_compiling):

@@ -19,11 +19,12 @@ way, and a certificate rests on it: it is taken only after the cover's criterion
 again on the file's meshes (:func:`cdmp.robots.robot._generated_covers`).
 
 The exact method's point functions of a robot arm are evaluated by CasADi's virtual machine about
-ten times slower than as compiled C: a process that plans with the same functions a second time
-(a re-plan, or a new planner of a known arm structure) has them compiled by the system's C
-compiler in the background (:func:`compile_later`) into a shared library in the same folder, which
-this and every later process then loads (:func:`compiled`). The library computes exactly what the
-functions compute; only solvers call it.
+ten times slower than as compiled C: a plan that uses the same functions a second time (a
+re-plan, a new planner of a known arm structure, or a later process that plans with them, as each
+``cdmp solve`` is: :func:`planned_before`) has them compiled by the system's C compiler in the
+background (:func:`compile_later`) into a shared library in the same folder, which this and every
+later process then loads (:func:`compiled`). The library computes exactly what the functions
+compute; only solvers call it.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from collections import OrderedDict
 from pathlib import Path
 
@@ -136,7 +138,7 @@ def _bound(base, limit=None):
     limit = MAX_BYTES if limit is None else limit
     files = []
     for entry in os.scandir(base):
-        if entry.name.endswith((".npy", ".so", ".c", ".tmp")) and entry.is_file():
+        if entry.name.endswith((".npy", ".so", ".c", ".tmp", ".seen", ".lock")) and entry.is_file():
             info = entry.stat()
             files.append((info.st_mtime_ns, info.st_size, entry.path))
     total = sum(size for _, size, _ in files)
@@ -257,6 +259,12 @@ _LOADED = {}
 """The compiled functions a process loaded, by their library's path."""
 _COMPILING = {}
 """The compilers a process started, by the path of the library each one makes."""
+COMPILER_LOCK = "compiler.lock"
+"""The file of the cache folder that a compiler holds while it works (:func:`_lock`)."""
+STALE_LOCK = 600.0
+"""Seconds after which the compiler's lock (:func:`_lock`) is taken for one whose compiler died
+(a machine restarted mid-compile): a Gen3 term set compiles in about 11 s of one core, and a busy
+machine's in a few times that."""
 
 
 def _compiler():
@@ -314,6 +322,48 @@ def compiled(key, names, code):
     return _LOADED[path]
 
 
+def planned_before(key, code):
+    """Whether a plan, in this process or an earlier one, used the functions that
+    :func:`compiled` knows under ``key`` (bytes) with the modules ``code``: a mark beside their
+    library, left by the first plan that asks. ``False`` without a cache or a compiler. Each
+    ``cdmp solve`` is a new process with one plan, so without it a user who solves a scene again
+    would never have its functions compiled."""
+    path = _library(key, code)
+    if path is None:
+        return False
+    mark = path.with_suffix(".seen")
+    if mark.exists():
+        _used(mark)
+        return True
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        mark.touch()
+        _bound(path.parent)
+    except OSError:
+        pass
+    return False
+
+
+def _lock(base):
+    """Take the compiler's lock of the cache folder ``base`` (one compiler at a time, whichever
+    process starts it), unless another process's compiler holds it (taken within
+    :data:`STALE_LOCK` seconds); whether it was taken."""
+    lock = base / COMPILER_LOCK
+    try:
+        os.close(os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        return True
+    except FileExistsError:
+        try:
+            if time.time() - lock.stat().st_mtime < STALE_LOCK:
+                return False
+            lock.touch()  # a dead compiler's: taken over
+            return True
+        except OSError:
+            return False
+    except OSError:
+        return False
+
+
 def compile_later(key, serialized, derive, code):
     """Begin compiling the CasADi functions ``derive(f)`` of the function ``f`` serialized as
     ``serialized`` (text) into the library that :func:`compiled` loads under ``key`` (bytes)
@@ -324,7 +374,11 @@ def compile_later(key, serialized, derive, code):
     (:func:`_build`) derives the functions, generates their C code (serializing a Gen3's derived
     functions took 0.1 s, generating their code 0.4 s) and compiles it, finishes even after this
     one exits, and renames the library into place when it is whole, so a reader never loads a
-    partial one. A failure leaves no library, and the functions are then evaluated as before."""
+    partial one. A failure leaves no library, and the functions are then evaluated as before.
+    A lock in the cache folder (:func:`_lock`) makes that one at a time whichever process starts
+    it: a user's ``cdmp solve`` runs one after the other would otherwise each start one (11 s of a
+    core each), and on the Panda after a new term set of each run, two at once slowed the third
+    run's plan by a fifth."""
     path = _library(key, code)
     if path is None or path in _LOADED or path.exists():
         return
@@ -333,6 +387,8 @@ def compile_later(key, serialized, derive, code):
     stem = path.parent / f"cdmp_{path.stem}_{os.getpid()}"
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
+        if not _lock(path.parent):
+            return
         _bound(path.parent)
         stem.with_suffix(".casadi.tmp").write_text(serialized)
         _COMPILING[path] = subprocess.Popen(
@@ -343,13 +399,14 @@ def compile_later(key, serialized, derive, code):
         )
     except OSError:
         stem.with_suffix(".casadi.tmp").unlink(missing_ok=True)
+        (path.parent / COMPILER_LOCK).unlink(missing_ok=True)
 
 
 def _build(cc, stem, library, derive, *flags):
     """Make the library ``library`` of the functions ``derive`` (``"module:name"``) makes of the
     serialized CasADi function in ``stem.casadi.tmp``: their C code generated to ``stem.c``,
     compiled by ``cc`` with ``flags`` to a temporary file, renamed into place; every other file
-    removed. Exit status 0 if the library was made."""
+    removed, the compiler's lock too. Exit status 0 if the library was made."""
     import importlib
 
     import casadi as ca
@@ -372,7 +429,7 @@ def _build(cc, stem, library, derive, *flags):
     except (OSError, RuntimeError, ValueError, ImportError, AttributeError):
         made = 1
     finally:
-        for leftover in (serialized, source, partial):
+        for leftover in (serialized, source, partial, Path(library).parent / COMPILER_LOCK):
             leftover.unlink(missing_ok=True)
     return made
 

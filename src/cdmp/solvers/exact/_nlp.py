@@ -10,7 +10,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from ..._cache import RecentCache, cached_functions, compile_later, compiled
+from ..._cache import RecentCache, cached_functions, compile_later, compiled, planned_before
 from ...problem import ViaPoint
 from .._status import Outcome, SolverStatus, status_of
 from ._oracle import _Oracle, differentiated
@@ -231,8 +231,8 @@ class _Terms:
     An arm's functions are CasADi's, evaluated by its virtual machine, until a compiled library of
     them exists (:func:`~cdmp._cache.compiled`): loaded when the term set is made if a process
     compiled it before, else compiled in the background once a second plan uses the term set (a
-    planner that re-plans, or a new one of a known structure), and taken by the first plan after
-    the library is done. The NLPs are then built on the compiled functions. A point's functions
+    planner that re-plans, a new one of a known structure, or one in a later process:
+    :func:`~cdmp._cache.planned_before`), and taken by the first plan after the library is done. The NLPs are then built on the compiled functions. A point's functions
     are never compiled: its warm plans were no faster measurably (wall hop 3.3 against 3.4 ms,
     sphere 4.4 against 4.9 ms a re-plan, within the machine's noise), and looking for a library
     cost every new process 0.1-0.5 ms.
@@ -266,7 +266,7 @@ class _Terms:
             return False
         fast = compiled(self.name, POINT_NAMES, _CODE)
         if fast is None:
-            if self.plans >= 2:
+            if self.plans >= 2 or planned_before(self.name, _CODE):
                 compile_later(self.name, self.name.decode(), DERIVE, _CODE)
             return False
         self.point, self.native, self.built = fast, True, RecentCache(KEPT_NLPS)
