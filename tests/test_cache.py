@@ -211,11 +211,15 @@ def test_with_compiling_turned_off_nothing_is_compiled_or_loaded(compiling, monk
 
 
 @needs_compiler
-def test_a_compiler_that_fails_leaves_nothing_and_the_functions_stay_uncompiled(compiling, monkeypatch):
+def test_a_compiler_that_fails_leaves_only_its_mark_and_is_not_tried_again(compiling, monkeypatch):
     monkeypatch.setenv("CC", "false")  # exits 1 without writing anything
     compile_wave()
     assert disk._COMPILING and not disk.finish_compiling(timeout=120)
-    assert list(compiling.iterdir()) == [] and disk.compiled(b"key", NAMES, ("shapes.py",)) is None
+    assert [p.suffix for p in compiling.iterdir()] == [".failed"]
+    assert disk.compiled(b"key", NAMES, ("shapes.py",)) is None
+    monkeypatch.setattr(disk, "_COMPILING", {})  # a later process
+    compile_wave()
+    assert not disk._COMPILING
 
 
 @needs_compiler

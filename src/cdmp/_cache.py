@@ -138,7 +138,10 @@ def _bound(base, limit=None):
     limit = MAX_BYTES if limit is None else limit
     files = []
     for entry in os.scandir(base):
-        if entry.name.endswith((".npy", ".so", ".c", ".tmp", ".seen", ".lock")) and entry.is_file():
+        if (
+            entry.name.endswith((".npy", ".so", ".c", ".tmp", ".seen", ".lock", ".failed"))
+            and entry.is_file()
+        ):
             info = entry.stat()
             files.append((info.st_mtime_ns, info.st_size, entry.path))
     total = sum(size for _, size, _ in files)
@@ -374,13 +377,15 @@ def compile_later(key, serialized, derive, code):
     (:func:`_build`) derives the functions, generates their C code (serializing a Gen3's derived
     functions took 0.1 s, generating their code 0.4 s) and compiles it, finishes even after this
     one exits, and renames the library into place when it is whole, so a reader never loads a
-    partial one. A failure leaves no library, and the functions are then evaluated as before.
+    partial one. A failure leaves no library but a mark that no process tries again (the
+    mark goes with the cache's oldest files, and a new cdmp, CasADi or compiler has another
+    key), and the functions are then evaluated as before.
     A lock in the cache folder (:func:`_lock`) makes that one at a time whichever process starts
     it: a user's ``cdmp solve`` runs one after the other would otherwise each start one (11 s of a
     core each), and on the Panda after a new term set of each run, two at once slowed the third
     run's plan by a fifth."""
     path = _library(key, code)
-    if path is None or path in _LOADED or path.exists():
+    if path is None or path in _LOADED or path.exists() or path.with_suffix(".failed").exists():
         return
     if path in _COMPILING or any(p.poll() is None for p in _COMPILING.values()):
         return
@@ -406,7 +411,8 @@ def _build(cc, stem, library, derive, *flags):
     """Make the library ``library`` of the functions ``derive`` (``"module:name"``) makes of the
     serialized CasADi function in ``stem.casadi.tmp``: their C code generated to ``stem.c``,
     compiled by ``cc`` with ``flags`` to a temporary file, renamed into place; every other file
-    removed, the compiler's lock too. Exit status 0 if the library was made."""
+    removed, the compiler's lock too; a failure marked (``.failed``). Exit status 0 if the
+    library was made."""
     import importlib
 
     import casadi as ca
@@ -429,6 +435,11 @@ def _build(cc, stem, library, derive, *flags):
     except (OSError, RuntimeError, ValueError, ImportError, AttributeError):
         made = 1
     finally:
+        if made != 0:
+            try:
+                Path(library).with_suffix(".failed").touch()
+            except OSError:
+                pass
         for leftover in (serialized, source, partial, Path(library).parent / COMPILER_LOCK):
             leftover.unlink(missing_ok=True)
     return made
