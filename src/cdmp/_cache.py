@@ -338,10 +338,9 @@ def planned_before(key, code):
     if mark.exists():
         _used(mark)
         return True
-    try:
+    try:  # an empty file: it adds nothing to the folder's size, and goes with its oldest files
         path.parent.mkdir(parents=True, exist_ok=True)
         mark.touch()
-        _bound(path.parent)
     except OSError:
         pass
     return False
