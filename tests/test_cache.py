@@ -4,6 +4,7 @@ by, an empty CDMP_CACHE turns it off."""
 
 import os
 import shutil
+import subprocess
 import time
 
 import casadi as ca
@@ -252,6 +253,22 @@ def test_nothing_is_compiled_while_another_process_compiles_unless_its_lock_is_s
     compile_wave()
     assert disk._COMPILING and disk.finish_compiling(timeout=120)
     assert disk.compiled(b"key", NAMES, ("shapes.py",)) is not None and not lock.exists()
+
+
+@needs_compiler
+def test_a_lock_names_its_compiler_and_one_whose_compiler_is_gone_is_taken_over(compiling, monkeypatch):
+    compile_wave()
+    (path,) = disk._COMPILING
+    lock = path.parent / disk.COMPILER_LOCK
+    assert lock.read_text() == str(disk._COMPILING[path].pid)
+    assert disk.finish_compiling(timeout=120) and not lock.exists()
+    gone = subprocess.Popen(["true"])
+    gone.wait()
+    lock.write_text(str(gone.pid))  # a compiler killed with its job: its lock left behind
+    monkeypatch.setattr(disk, "_COMPILING", {})
+    compile_wave(b"other")
+    assert disk._COMPILING and disk.finish_compiling(timeout=120)
+    assert disk.compiled(b"other", NAMES, ("shapes.py",)) is not None and not lock.exists()
 
 
 def test_planned_before_says_whether_an_earlier_plan_asked_and_needs_a_compiler(compiling, monkeypatch):

@@ -348,22 +348,46 @@ def planned_before(key, code):
 
 def _lock(base):
     """Take the compiler's lock of the cache folder ``base`` (one compiler at a time, whichever
-    process starts it), unless another process's compiler holds it (taken within
-    :data:`STALE_LOCK` seconds); whether it was taken."""
+    process starts it), unless another process's compiler holds it: the lock names its
+    compiler's process id (:func:`_hold`), and a lock whose process is gone, or one taken more
+    than :data:`STALE_LOCK` seconds ago, is taken over (a compiler killed with its terminal or
+    its job leaves its lock behind). Whether it was taken."""
     lock = base / COMPILER_LOCK
     try:
         os.close(os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
         return True
     except FileExistsError:
         try:
-            if time.time() - lock.stat().st_mtime < STALE_LOCK:
+            if time.time() - lock.stat().st_mtime < STALE_LOCK and _alive(lock.read_text()):
                 return False
-            lock.touch()  # a dead compiler's: taken over
+            lock.write_text("")  # a dead compiler's: taken over
             return True
         except OSError:
             return False
     except OSError:
         return False
+
+
+def _alive(holder):
+    """Whether the process named by a lock's text ``holder`` (its id; empty while the process
+    that took the lock starts its compiler) is running on this machine."""
+    if not holder.strip().isdigit():
+        return True
+    try:
+        os.kill(int(holder), 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process, or no permission to ask: taken as running
+        return True
+    return True
+
+
+def _hold(base, pid):
+    """Name the compiler ``pid`` in the lock of the cache folder ``base``."""
+    try:
+        (base / COMPILER_LOCK).write_text(str(pid))
+    except OSError:
+        pass
 
 
 def compile_later(key, serialized, derive, code):
@@ -400,7 +424,9 @@ def compile_later(key, serialized, derive, code):
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
+            start_new_session=True,  # not stopped by a Ctrl-C meant for the planning process
         )
+        _hold(path.parent, _COMPILING[path].pid)
     except OSError:
         stem.with_suffix(".casadi.tmp").unlink(missing_ok=True)
         (path.parent / COMPILER_LOCK).unlink(missing_ok=True)
