@@ -134,14 +134,12 @@ def _save(path, value):
 def _bound(base, limit=None):
     """Remove the least recently used files of the folder ``base`` until it holds ``limit`` bytes
     (default :data:`MAX_BYTES`) or less. A file another process is reading stays readable (POSIX
-    keeps an unlinked file's data while it is open); one that cannot be removed is passed by."""
+    keeps an unlinked file's data while it is open); one that cannot be removed is passed by.
+    The compiler's lock is never removed here: a compiler at work holds it."""
     limit = MAX_BYTES if limit is None else limit
     files = []
     for entry in os.scandir(base):
-        if (
-            entry.name.endswith((".npy", ".so", ".c", ".tmp", ".seen", ".lock", ".failed"))
-            and entry.is_file()
-        ):
+        if entry.name.endswith((".npy", ".so", ".c", ".tmp", ".seen", ".failed")) and entry.is_file():
             info = entry.stat()
             files.append((info.st_mtime_ns, info.st_size, entry.path))
     total = sum(size for _, size, _ in files)
