@@ -232,10 +232,11 @@ class _Terms:
     them exists (:func:`~cdmp._cache.compiled`): loaded when the term set is made if a process
     compiled it before, else compiled in the background once a second plan uses the term set (a
     planner that re-plans, a new one of a known structure, or one in a later process:
-    :func:`~cdmp._cache.planned_before`), and taken by the first plan after the library is done. The NLPs are then built on the compiled functions. A point's functions
-    are never compiled: its warm plans were no faster measurably (wall hop 3.3 against 3.4 ms,
-    sphere 4.4 against 4.9 ms a re-plan, within the machine's noise), and looking for a library
-    cost every new process 0.1-0.5 ms.
+    :func:`~cdmp._cache.planned_before`), and taken by the first plan after the library is done.
+    The NLPs are then built on the compiled functions. A point's functions are never compiled:
+    its warm plans were no faster measurably (wall hop 3.3 against 3.4 ms, sphere 4.4 against
+    4.9 ms a re-plan, within the machine's noise), and looking for a library cost every new
+    process 0.1-0.5 ms.
 
     Parameters
     ----------
